@@ -1,0 +1,1 @@
+//! Wide CSV export (being written).

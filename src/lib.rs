@@ -1,0 +1,30 @@
+//! moodcast adds emotion to human motion while it happens.
+//!
+//! Skeletons come in live (Kinect through OpenNI2 + NiTE2, or other trackers over OSC) or
+//! from a recorded file; a spectral style transfer (Deb 2017, after Yumer & Mitra 2016)
+//! makes them angry, happy, sad or any style learned from data; the stylized joints go out
+//! over OSC/UDP in the schemas that avatar tools understand. The same engine works offline
+//! on files. Everything here is usable without the command line; `src/main.rs` and
+//! [`cli`] are a thin layer over it.
+//!
+//! Layers, one folder each (see DESIGN.md):
+//! - [`skeleton`]: joint sets, frames, bodies, joint maps, the body-local frame;
+//! - [`formats`]: BVH, Kinect v2 CSV, `.mcr` recordings, CSV export;
+//! - [`capture`]: sources (replay, Kinect, OSC in) and the capture thread;
+//! - [`style`]: spectra, style models, learning, offline and streaming transfer;
+//! - [`post`]: bone-length restoration, filtering, positions to rotations;
+//! - [`sink`]: OSC schemas and the UDP sender;
+//! - [`pipeline`]: threads, bounded channels, shutdown; [`telemetry`]: counters;
+//! - [`render`]: previews and plots.
+
+pub mod capture;
+pub mod cli;
+pub mod config;
+pub mod formats;
+pub mod pipeline;
+pub mod post;
+pub mod render;
+pub mod sink;
+pub mod skeleton;
+pub mod style;
+pub mod telemetry;

@@ -1,0 +1,1 @@
+//! After the spectral stage: bone lengths, filters, positions to rotations.

@@ -1,0 +1,1 @@
+//! Spectral style transfer (DESIGN.md, "The spectral transfer").

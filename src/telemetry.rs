@@ -1,0 +1,1 @@
+//! Counters and the status line (being written).
