@@ -40,3 +40,38 @@ pub trait Source: Send {
     /// Must return within about 100 ms once `stop` is set (then `Ok(None)`).
     fn next_frame(&mut self, stop: &AtomicBool) -> Result<Option<Frame>, CaptureError>;
 }
+
+use crate::config::KeyError;
+use serde::{Deserialize, Serialize};
+
+/// `[capture]`: live sources.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CaptureConfig {
+    /// Path to `libNiTE2.so` (or its folder); empty = `NITE2_REDIST64`, then the library
+    /// search path.
+    pub nite2_path: String,
+    /// OpenNI2 device URI to open; empty = the first device.
+    pub device_uri: String,
+    /// Address the `osc:PORT` source binds to (127.0.0.1 unless you need other machines).
+    pub osc_bind: String,
+}
+
+impl Default for CaptureConfig {
+    fn default() -> CaptureConfig {
+        CaptureConfig {
+            nite2_path: String::new(),
+            device_uri: String::new(),
+            osc_bind: "127.0.0.1".into(),
+        }
+    }
+}
+
+impl CaptureConfig {
+    pub(crate) fn validate(&self) -> Result<(), KeyError> {
+        if self.osc_bind.parse::<std::net::IpAddr>().is_err() {
+            return Err(KeyError::new("capture.osc_bind", format!("{:?}", self.osc_bind), "an IP address such as 127.0.0.1"));
+        }
+        Ok(())
+    }
+}

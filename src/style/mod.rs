@@ -1,1 +1,61 @@
 //! Spectral style transfer (DESIGN.md, "The spectral transfer").
+
+use crate::config::KeyError;
+use serde::{Deserialize, Serialize};
+
+/// `[style]`: which style is applied and how the streaming stage analyses the motion.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StyleConfig {
+    /// The style to apply: a shipped model name (`angry`, `happy`, `sad`, ...), a path to a
+    /// model JSON, or `neutral` for none.
+    pub emotion: String,
+    /// Intensity α: 0 = bypass, 1 = as learned, up to 2 = exaggerated.
+    pub intensity: f64,
+    /// Transfer mode: `default` (clamped, signed DC posture offset), `thesis` (Deb 2017
+    /// exactly) or `ratio`.
+    pub mode: String,
+    /// Streaming analysis window, seconds.
+    pub window_s: f64,
+    /// Streaming algorithmic latency d, frames (output tap N-1-d).
+    pub latency_frames: usize,
+    /// Cross-fade time for emotion and intensity changes while streaming, seconds.
+    pub crossfade_s: f64,
+    /// A body unseen for this long releases its state, seconds.
+    pub body_timeout_s: f64,
+}
+
+impl Default for StyleConfig {
+    fn default() -> StyleConfig {
+        StyleConfig {
+            emotion: "neutral".into(),
+            intensity: 1.0,
+            mode: "default".into(),
+            window_s: 2.0,
+            latency_frames: 4,
+            crossfade_s: 0.5,
+            body_timeout_s: 1.0,
+        }
+    }
+}
+
+impl StyleConfig {
+    pub(crate) fn validate(&self) -> Result<(), KeyError> {
+        if !(self.intensity.is_finite() && (0.0..=2.0).contains(&self.intensity)) {
+            return Err(KeyError::new("style.intensity", self.intensity, "a number in 0..=2"));
+        }
+        if !matches!(self.mode.as_str(), "default" | "thesis" | "ratio") {
+            return Err(KeyError::new("style.mode", format!("{:?}", self.mode), "one of default, thesis, ratio"));
+        }
+        if !(self.window_s.is_finite() && (0.2..=20.0).contains(&self.window_s)) {
+            return Err(KeyError::new("style.window_s", self.window_s, "seconds in 0.2..=20"));
+        }
+        if !(self.crossfade_s.is_finite() && self.crossfade_s >= 0.0) {
+            return Err(KeyError::new("style.crossfade_s", self.crossfade_s, "seconds >= 0"));
+        }
+        if !(self.body_timeout_s.is_finite() && self.body_timeout_s > 0.0) {
+            return Err(KeyError::new("style.body_timeout_s", self.body_timeout_s, "seconds > 0"));
+        }
+        Ok(())
+    }
+}
