@@ -28,3 +28,5 @@ pub mod sink;
 pub mod skeleton;
 pub mod style;
 pub mod telemetry;
+#[doc(hidden)]
+pub mod testdata;

@@ -1,0 +1,42 @@
+//! Where the tests find the real recordings of `../shared/data` (beside the checkout in
+//! CI, absent in a user's clone). Hidden from the docs: only tests and benchmarks use it.
+
+use std::path::PathBuf;
+
+/// The shared data folder, or `None` (with the reason printed) when it is absent.
+///
+/// # Panics
+/// When the folder is absent and the environment variable `CI` is `true`: CI must have
+/// the data, so a missing folder is a failure there, not a skip.
+pub fn shared_data() -> Option<PathBuf> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
+    if dir.is_dir() {
+        return Some(dir);
+    }
+    if std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!(
+            "{} is absent but CI=true: CI must provide ../shared/data beside the checkout",
+            dir.display()
+        );
+    }
+    eprintln!(
+        "skipping: {} is absent (the real recordings live beside the checkout; a plain clone has only fixtures/)",
+        dir.display()
+    );
+    None
+}
+
+/// The Bandai Namco BVH folder of the shared data.
+pub fn bandai_dir() -> Option<PathBuf> {
+    shared_data().map(|d| d.join("bandai-namco-dataset-1/data"))
+}
+
+/// The Kinect v2 CSV folder of the shared data.
+pub fn kinect_dir() -> Option<PathBuf> {
+    shared_data().map(|d| d.join("kinect-v2-labanotation"))
+}
+
+/// The repository's `fixtures/` folder.
+pub fn fixtures() -> PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures")
+}
