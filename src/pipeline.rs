@@ -1,7 +1,33 @@
-//! The live pipeline's threads and channels (DESIGN.md, "Data flow").
+//! The live pipeline's threads and channels (DESIGN.md, "Data flow"):
+//!
+//! ```text
+//! capture thread ─▶ [bounded] ─▶ process thread ─▶ [bounded] ─▶ sink thread ─▶ UDP
+//!   Source            frames       Stage            frames        every Sink
+//!   (+ raw recorder)                (+ control)                   (+ output writer)
+//!        ▲──────────────────── recycled frames [bounded] ◀──────────────┘
+//! ```
+//!
+//! - Every queue is bounded. For live sources (Kinect, OSC in, paced replay) a full queue
+//!   drops its OLDEST frame, counted in telemetry: the capture thread never waits for the
+//!   rest. A file replayed as fast as possible (speed 0) gets backpressure instead, so
+//!   every frame is processed and sent.
+//! - Frames are recycled from the sink thread back to the capture thread, so in steady
+//!   state no frame, body or joint buffer is allocated per frame.
+//! - The pipeline ends at the end of input, on a source error, or when `stop` is set
+//!   (Ctrl-C); queued frames are still processed and sent before the threads exit.
 
+use crate::capture::{CaptureError, Source};
 use crate::config::KeyError;
+use crate::formats::FormatError;
+use crate::sink::{Sink, SinkStats};
+use crate::skeleton::{CaptureStamp, Frame, Skeleton};
+use crate::telemetry::{Telemetry, TelemetrySnapshot, human_us};
+use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError, bounded};
 use serde::{Deserialize, Serialize};
+use std::io::IsTerminal;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
+use std::time::{Duration, Instant};
 
 /// `[control]`: the OSC control port (`/moodcast/emotion s`, `/moodcast/intensity f`,
 /// `/moodcast/bypass i`).
@@ -26,8 +52,565 @@ impl Default for ControlConfig {
 impl ControlConfig {
     pub(crate) fn validate(&self) -> Result<(), KeyError> {
         if self.bind.parse::<std::net::IpAddr>().is_err() {
-            return Err(KeyError::new("control.bind", format!("{:?}", self.bind), "an IP address such as 127.0.0.1"));
+            return Err(KeyError::new(
+                "control.bind",
+                format!("{:?}", self.bind),
+                "an IP address such as 127.0.0.1",
+            ));
         }
         Ok(())
+    }
+}
+
+/// A live change of the style, from the keyboard or the OSC control port.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ControlCommand {
+    /// Switch to this style (a shipped name, a model path, or `neutral`).
+    Emotion(String),
+    /// Set the intensity α (0..2).
+    Intensity(f64),
+    /// Bypass the style (true) or apply it again (false).
+    Bypass(bool),
+}
+
+/// The process thread's work on each frame.
+pub trait Stage: Send {
+    /// Transforms one frame in place. Must not allocate in steady state.
+    fn process(&mut self, frame: &mut Frame);
+
+    /// A short description ("pass-through", "angry 1.00, window 2.0 s, d = 4").
+    fn describe(&self) -> String;
+
+    /// The algorithmic delay, frames: the output of frame t holds the motion of t - d.
+    fn latency_frames(&self) -> usize {
+        0
+    }
+
+    /// Applies a live control command (emotion, intensity, bypass).
+    fn control(&mut self, _command: &ControlCommand) {}
+}
+
+/// The stage that leaves frames as they are.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct PassThrough;
+
+impl Stage for PassThrough {
+    fn process(&mut self, _frame: &mut Frame) {}
+
+    fn describe(&self) -> String {
+        "pass-through".into()
+    }
+}
+
+/// Writes frames somewhere (a recording, a CSV) as they pass. Errors end the pipeline:
+/// a recording that silently stopped would lose data.
+pub type FrameWriter = Box<dyn FnMut(&Frame) -> Result<(), FormatError> + Send>;
+
+/// Everything the pipeline needs besides the source, stage and sinks.
+#[derive(Default)]
+pub struct PipelineOptions {
+    /// Capacity of each queue between threads, frames (at least 1).
+    pub queue_frames: usize,
+    /// Print a status line on stderr this often (`None`: never).
+    pub status_interval: Option<Duration>,
+    /// Writes the raw frames as captured (capture thread), e.g. `record`.
+    pub raw_writer: Option<FrameWriter>,
+    /// Writes the frames exactly as sent (sink thread), e.g. `stream --out`.
+    pub output_writer: Option<FrameWriter>,
+    /// Live control commands for the stage.
+    pub controls: Option<Receiver<ControlCommand>>,
+}
+
+/// Why a pipeline ended badly.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    #[error("capture failed: {0}")]
+    Capture(#[from] CaptureError),
+    #[error("writing frames failed: {0}")]
+    Write(#[from] FormatError),
+    #[error("the {0} thread panicked")]
+    Panicked(&'static str),
+}
+
+/// What a finished pipeline did.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// The source's description.
+    pub source: String,
+    /// The stage's description.
+    pub stage: String,
+    /// Algorithmic delay of the stage, frames.
+    pub algorithmic_latency_frames: usize,
+    /// The source's nominal rate, Hz.
+    pub nominal_rate_hz: f64,
+    /// Wall-clock run time, seconds.
+    pub elapsed_s: f64,
+    /// Every counter.
+    pub telemetry: TelemetrySnapshot,
+    /// Per target: label and counters.
+    pub sinks: Vec<SinkSummary>,
+    /// True when the run ended because `stop` was set (Ctrl-C).
+    pub interrupted: bool,
+}
+
+/// One target's line of the summary.
+#[derive(Debug, Clone, Serialize)]
+pub struct SinkSummary {
+    pub label: String,
+    #[serde(flatten)]
+    pub stats: SinkStatsJson,
+}
+
+/// [`SinkStats`] in the JSON summary.
+#[derive(Debug, Clone, Serialize)]
+pub struct SinkStatsJson {
+    pub frames: u64,
+    pub datagrams: u64,
+    pub bytes: u64,
+    pub send_errors: u64,
+    pub rate_limited: u64,
+}
+
+impl From<SinkStats> for SinkStatsJson {
+    fn from(s: SinkStats) -> Self {
+        SinkStatsJson {
+            frames: s.frames,
+            datagrams: s.datagrams,
+            bytes: s.bytes,
+            send_errors: s.send_errors,
+            rate_limited: s.rate_limited,
+        }
+    }
+}
+
+impl Summary {
+    /// Body-frames per second over the run.
+    pub fn body_frames_per_s(&self) -> f64 {
+        if self.elapsed_s > 0.0 {
+            self.telemetry.body_frames as f64 / self.elapsed_s
+        } else {
+            0.0
+        }
+    }
+
+    /// The human-readable end-of-run report.
+    pub fn report(&self) -> String {
+        let t = &self.telemetry;
+        let mut s = format!(
+            "{} frames captured, {} processed, {} sent ({} body-frames, up to {} bodies) in {:.2} s ({:.1} frames/s)\n\
+             dropped: {} at capture -> process, {} at process -> send\n\
+             stage: {} (algorithmic delay {} frames = {:.0} ms at {:.1} Hz)\n\
+             capture -> send latency: p50 {}, p99 {}, max {} (beyond the algorithmic delay)",
+            t.captured,
+            t.processed,
+            t.sent,
+            t.body_frames,
+            t.bodies_max,
+            self.elapsed_s,
+            if self.elapsed_s > 0.0 { t.sent as f64 / self.elapsed_s } else { 0.0 },
+            t.dropped_capture,
+            t.dropped_process,
+            self.stage,
+            self.algorithmic_latency_frames,
+            if self.nominal_rate_hz > 0.0 {
+                self.algorithmic_latency_frames as f64 * 1e3 / self.nominal_rate_hz
+            } else {
+                0.0
+            },
+            self.nominal_rate_hz,
+            human_us(t.latency.p50_us),
+            human_us(t.latency.p99_us),
+            human_us(t.latency.max_us),
+        );
+        for sk in &self.sinks {
+            s.push_str(&format!(
+                "\n-> {}: {} frames, {} datagrams, {} bytes, {} send errors{}",
+                sk.label,
+                sk.stats.frames,
+                sk.stats.datagrams,
+                sk.stats.bytes,
+                sk.stats.send_errors,
+                if sk.stats.rate_limited > 0 {
+                    format!(", {} skipped by its rate limit", sk.stats.rate_limited)
+                } else {
+                    String::new()
+                }
+            ));
+        }
+        s
+    }
+}
+
+/// Pushes a frame into a bounded queue: blocking (backpressure) or dropping the oldest
+/// queued frame (counted in `dropped`, recycled into `pool`). False when the receiving
+/// side has gone.
+fn push(
+    frame: Frame,
+    tx: &Sender<Frame>,
+    oldest: &Receiver<Frame>,
+    drop_oldest: bool,
+    dropped: &std::sync::atomic::AtomicU64,
+    pool: &Sender<Frame>,
+) -> bool {
+    if !drop_oldest {
+        return tx.send(frame).is_ok();
+    }
+    match tx.try_send(frame) {
+        Ok(()) => true,
+        Err(TrySendError::Disconnected(_)) => false,
+        Err(TrySendError::Full(frame)) => {
+            if let Ok(old) = oldest.try_recv() {
+                dropped.fetch_add(1, Relaxed);
+                let _ = pool.try_send(old);
+            }
+            match tx.try_send(frame) {
+                Ok(()) => true,
+                Err(TrySendError::Disconnected(_)) => false,
+                Err(TrySendError::Full(frame)) => {
+                    // The consumer refilled the slot meanwhile: drop this frame instead.
+                    dropped.fetch_add(1, Relaxed);
+                    let _ = pool.try_send(frame);
+                    true
+                }
+            }
+        }
+    }
+}
+
+/// Runs source -> stage -> sinks until the end of input or `stop`, then returns what
+/// happened. The caller decides what `stop` is wired to (Ctrl-C in the CLI).
+pub fn run(
+    mut source: Box<dyn Source>,
+    mut stage: Box<dyn Stage>,
+    mut sinks: Vec<Box<dyn Sink>>,
+    mut options: PipelineOptions,
+    stop: Arc<AtomicBool>,
+    telemetry: Arc<Telemetry>,
+) -> Result<Summary, PipelineError> {
+    let capacity = options.queue_frames.max(1);
+    let skeleton: Arc<Skeleton> = source.skeleton();
+    let live = source.is_live();
+    let source_label = source.describe();
+    let nominal_rate_hz = source.nominal_rate_hz();
+    let stage_label = stage.describe();
+    let latency_frames = stage.latency_frames();
+    if let Ok(mut s) = telemetry.style_label.lock() {
+        *s = stage_label.clone();
+    }
+    let (cap_tx, proc_rx) = bounded::<Frame>(capacity);
+    let (proc_tx, sink_rx) = bounded::<Frame>(capacity);
+    let (pool_tx, pool_rx) = bounded::<Frame>(2 * capacity + 4);
+    let sinks_done = AtomicBool::new(false);
+    let started = Instant::now();
+    let mut raw_writer = options.raw_writer.take();
+    let mut output_writer = options.output_writer.take();
+    let controls = options.controls.take();
+
+    let (capture_result, process_result, sink_result) = std::thread::scope(|scope| {
+        let t = &telemetry;
+        let stop = &stop;
+        let capture = {
+            let (tx, oldest, pool_tx, pool_rx) = (cap_tx, proc_rx.clone(), pool_tx.clone(), pool_rx);
+            let raw_writer = &mut raw_writer;
+            std::thread::Builder::new()
+                .name("moodcast-capture".into())
+                .spawn_scoped(scope, move || -> Result<(), PipelineError> {
+                    loop {
+                        let mut frame = pool_rx.try_recv().unwrap_or_default();
+                        match source.next_frame_into(stop, &mut frame) {
+                            Ok(true) => {}
+                            Ok(false) => return Ok(()),
+                            Err(e) => return Err(e.into()),
+                        }
+                        frame.captured = Some(CaptureStamp::now());
+                        t.captured.fetch_add(1, Relaxed);
+                        if let Some(w) = raw_writer.as_mut() {
+                            w(&frame)?;
+                        }
+                        if !push(frame, &tx, &oldest, live, &t.dropped_capture, &pool_tx) {
+                            return Ok(());
+                        }
+                    }
+                })
+                .expect("spawning the capture thread")
+        };
+        let process = {
+            let (rx, tx, oldest, pool_tx) = (proc_rx, proc_tx, sink_rx.clone(), pool_tx.clone());
+            let stage = &mut stage;
+            std::thread::Builder::new()
+                .name("moodcast-process".into())
+                .spawn_scoped(scope, move || {
+                    let mut last_style: Option<(Option<Arc<str>>, f32)> = None;
+                    for mut frame in rx.iter() {
+                        if let Some(c) = &controls {
+                            loop {
+                                match c.try_recv() {
+                                    Ok(cmd) => stage.control(&cmd),
+                                    Err(TryRecvError::Empty | TryRecvError::Disconnected) => break,
+                                }
+                            }
+                        }
+                        let t0 = Instant::now();
+                        stage.process(&mut frame);
+                        t.process_time.record(t0.elapsed());
+                        t.processed.fetch_add(1, Relaxed);
+                        let style = (frame.style.emotion.clone(), frame.style.intensity);
+                        if last_style.as_ref() != Some(&style) {
+                            if let Ok(mut s) = t.style_label.lock() {
+                                *s = match &style.0 {
+                                    Some(e) => format!("{e} {:.2}", style.1),
+                                    None => stage.describe(),
+                                };
+                            }
+                            last_style = Some(style);
+                        }
+                        if !push(frame, &tx, &oldest, live, &t.dropped_process, &pool_tx) {
+                            break;
+                        }
+                    }
+                })
+                .expect("spawning the process thread")
+        };
+        let sink = {
+            let (rx, pool_tx) = (sink_rx, pool_tx);
+            let sinks = &mut sinks;
+            let output_writer = &mut output_writer;
+            let skeleton = &skeleton;
+            let done = &sinks_done;
+            std::thread::Builder::new()
+                .name("moodcast-sink".into())
+                .spawn_scoped(scope, move || -> Result<(), PipelineError> {
+                    let result = (|| {
+                        for frame in rx.iter() {
+                            for s in sinks.iter_mut() {
+                                s.send(&frame, skeleton);
+                            }
+                            if let Some(c) = frame.captured {
+                                t.latency.record(c.instant.elapsed());
+                            }
+                            t.note_bodies(frame.bodies.len());
+                            t.sent.fetch_add(1, Relaxed);
+                            if let Some(w) = output_writer.as_mut() {
+                                w(&frame)?;
+                            }
+                            let _ = pool_tx.try_send(frame);
+                        }
+                        Ok(())
+                    })();
+                    done.store(true, Relaxed);
+                    if result.is_err() {
+                        stop.store(true, Relaxed);
+                    }
+                    result
+                })
+                .expect("spawning the sink thread")
+        };
+
+        // The calling thread prints the status line until the sinks are done.
+        let tty = std::io::stderr().is_terminal();
+        let mut last_status = Instant::now();
+        let mut last_sent = 0u64;
+        let mut printed = false;
+        while !sinks_done.load(Relaxed) {
+            std::thread::sleep(Duration::from_millis(20));
+            if let Some(every) = options.status_interval
+                && last_status.elapsed() >= every
+            {
+                let snap = t.snapshot();
+                let rate = (snap.sent - last_sent) as f64 / last_status.elapsed().as_secs_f64();
+                last_sent = snap.sent;
+                last_status = Instant::now();
+                let line = status_line(&snap, rate, &t.style());
+                if tty {
+                    eprint!("\r\x1b[2K{line}");
+                    printed = true;
+                } else {
+                    eprintln!("{line}");
+                }
+            }
+        }
+        if printed {
+            eprintln!();
+        }
+        (
+            capture.join().map_err(|_| PipelineError::Panicked("capture")),
+            process.join().map_err(|_| PipelineError::Panicked("process")),
+            sink.join().map_err(|_| PipelineError::Panicked("sink")),
+        )
+    });
+    capture_result??;
+    process_result?;
+    sink_result??;
+    Ok(Summary {
+        source: source_label,
+        stage: stage_label,
+        algorithmic_latency_frames: latency_frames,
+        nominal_rate_hz,
+        elapsed_s: started.elapsed().as_secs_f64(),
+        telemetry: telemetry.snapshot(),
+        sinks: sinks
+            .iter()
+            .map(|s| SinkSummary {
+                label: s.label(),
+                stats: s.stats().into(),
+            })
+            .collect(),
+        interrupted: stop.load(Relaxed),
+    })
+}
+
+/// One status line: frames, rate, bodies, drops, latency, style.
+pub fn status_line(s: &TelemetrySnapshot, rate: f64, style: &str) -> String {
+    format!(
+        "moodcast: {} frames  {:.1} fps  bodies {}  drops {}+{}  latency p50 {} p99 {}  style {}",
+        s.sent,
+        rate,
+        s.bodies_now,
+        s.dropped_capture,
+        s.dropped_process,
+        human_us(s.latency.p50_us),
+        human_us(s.latency.p99_us),
+        style
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::capture::replay::{ReplayOptions, ReplaySource};
+    use crate::skeleton::{Body, Clip, Joint};
+    use glam::DVec3;
+    use std::sync::Mutex;
+
+    fn clip(n: usize) -> Clip {
+        Clip {
+            skeleton: Skeleton::kinect_v2_arc(),
+            frames: (0..n)
+                .map(|i| Frame {
+                    time_us: i as i64 * 33_333,
+                    seq: i as u64,
+                    bodies: vec![Body {
+                        id: 1,
+                        joints: vec![Joint::tracked(DVec3::splat(i as f64)); 25],
+                    }],
+                    ..Frame::default()
+                })
+                .collect(),
+            rate_hz: 30.0,
+            source: "synthetic".into(),
+        }
+    }
+
+    /// A sink that keeps what it was given (and can be slow).
+    struct Collect {
+        seen: Arc<Mutex<Vec<(u64, f64)>>>,
+        delay: Duration,
+    }
+
+    impl Sink for Collect {
+        fn label(&self) -> String {
+            "collect".into()
+        }
+        fn send(&mut self, frame: &Frame, _skeleton: &Skeleton) {
+            std::thread::sleep(self.delay);
+            self.seen
+                .lock()
+                .unwrap()
+                .push((frame.seq, frame.bodies[0].joints[0].position.x));
+        }
+        fn stats(&self) -> SinkStats {
+            SinkStats {
+                frames: self.seen.lock().unwrap().len() as u64,
+                ..SinkStats::default()
+            }
+        }
+    }
+
+    fn run_clip(n: usize, speed: f64, delay: Duration, queue: usize) -> (Summary, Vec<(u64, f64)>) {
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let src = ReplaySource::new(clip(n), ReplayOptions { speed, ..Default::default() }).unwrap();
+        let summary = run(
+            Box::new(src),
+            Box::new(PassThrough),
+            vec![Box::new(Collect { seen: seen.clone(), delay })],
+            PipelineOptions { queue_frames: queue, ..Default::default() },
+            Arc::new(AtomicBool::new(false)),
+            Arc::new(Telemetry::new()),
+        )
+        .unwrap();
+        let v = seen.lock().unwrap().clone();
+        (summary, v)
+    }
+
+    #[test]
+    fn as_fast_as_possible_loses_nothing_and_keeps_order() {
+        let (summary, seen) = run_clip(300, 0.0, Duration::ZERO, 2);
+        assert_eq!(seen.len(), 300);
+        assert!(seen.iter().enumerate().all(|(i, &(seq, x))| seq == i as u64 && x == i as f64));
+        assert_eq!(summary.telemetry.captured, 300);
+        assert_eq!(summary.telemetry.sent, 300);
+        assert_eq!(summary.telemetry.dropped_capture + summary.telemetry.dropped_process, 0);
+        assert_eq!(summary.telemetry.body_frames, 300);
+        assert_eq!(summary.sinks[0].stats.frames, 300);
+        assert!(!summary.interrupted);
+    }
+
+    #[test]
+    fn a_slow_sink_makes_a_live_source_drop_oldest_frames_and_count_them() {
+        // 60 frames at 30 Hz x 20 = 100 ms of capture; the sink needs 10 ms a frame.
+        let (summary, seen) = run_clip(60, 20.0, Duration::from_millis(10), 2);
+        let t = summary.telemetry;
+        assert_eq!(t.captured, 60);
+        assert!(t.dropped_capture + t.dropped_process > 0, "{t:?}");
+        assert_eq!(t.sent + t.dropped_capture + t.dropped_process, 60, "{t:?}");
+        assert_eq!(seen.len() as u64, t.sent);
+        // What arrives is still in order, and the newest frame always gets through.
+        assert!(seen.windows(2).all(|w| w[0].0 < w[1].0));
+        assert_eq!(seen.last().unwrap().0, 59);
+    }
+
+    #[test]
+    fn stop_ends_the_run_and_is_reported() {
+        let stop = Arc::new(AtomicBool::new(false));
+        let src = ReplaySource::new(clip(30), ReplayOptions { speed: 1.0, looped: true, ..Default::default() }).unwrap();
+        let s2 = stop.clone();
+        let stopper = std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(150));
+            s2.store(true, Relaxed);
+        });
+        let t = Instant::now();
+        let summary = run(
+            Box::new(src),
+            Box::new(PassThrough),
+            vec![],
+            PipelineOptions { queue_frames: 4, ..Default::default() },
+            stop,
+            Arc::new(Telemetry::new()),
+        )
+        .unwrap();
+        stopper.join().unwrap();
+        assert!(summary.interrupted);
+        assert!(t.elapsed() < Duration::from_secs(2));
+        assert!(summary.telemetry.sent >= 3, "{:?}", summary.telemetry);
+    }
+
+    #[test]
+    fn writer_errors_end_the_pipeline_with_the_error() {
+        let src = ReplaySource::new(clip(50), ReplayOptions { speed: 0.0, ..Default::default() }).unwrap();
+        let mut n = 0;
+        let writer: FrameWriter = Box::new(move |_f| {
+            n += 1;
+            if n == 10 { Err(FormatError::invalid("out.mcr", "disk full")) } else { Ok(()) }
+        });
+        let e = run(
+            Box::new(src),
+            Box::new(PassThrough),
+            vec![],
+            PipelineOptions { queue_frames: 4, output_writer: Some(writer), ..Default::default() },
+            Arc::new(AtomicBool::new(false)),
+            Arc::new(Telemetry::new()),
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("disk full"), "{e}");
     }
 }

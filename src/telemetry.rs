@@ -1,1 +1,245 @@
-//! Counters and the status line (being written).
+//! Counters, latency histograms and the status line. Everything here is lock-free
+//! (atomics): the capture, process and sink threads update it, the status thread reads it.
+
+use serde::Serialize;
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+use std::time::Duration;
+
+/// Sub-buckets per power of two: values are kept with at most 1/16 (6.25 %) relative error.
+const SUB_BUCKETS: usize = 16;
+/// Powers of two covered: 1 µs .. 2^40 µs.
+const OCTAVES: usize = 40;
+
+/// A lock-free histogram of durations in microseconds with log-spaced buckets
+/// (HdrHistogram-like, 6.25 % resolution), for p50 / p99 / max.
+pub struct LatencyHistogram {
+    buckets: Box<[AtomicU64]>,
+    count: AtomicU64,
+    max_us: AtomicU64,
+    sum_us: AtomicU64,
+}
+
+impl Default for LatencyHistogram {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl LatencyHistogram {
+    pub fn new() -> LatencyHistogram {
+        LatencyHistogram {
+            buckets: (0..SUB_BUCKETS * (OCTAVES + 1))
+                .map(|_| AtomicU64::new(0))
+                .collect(),
+            count: AtomicU64::new(0),
+            max_us: AtomicU64::new(0),
+            sum_us: AtomicU64::new(0),
+        }
+    }
+
+    fn bucket_of(us: u64) -> usize {
+        if us < SUB_BUCKETS as u64 {
+            return us as usize;
+        }
+        let octave = 63 - us.leading_zeros() as usize; // >= 4
+        let shift = octave - 4; // SUB_BUCKETS = 2^4
+        let sub = ((us >> shift) as usize) & (SUB_BUCKETS - 1);
+        ((octave - 3) * SUB_BUCKETS + sub).min(SUB_BUCKETS * (OCTAVES + 1) - 1)
+    }
+
+    /// The largest value (µs) that falls in bucket `b` (an upper bound of its values).
+    fn bucket_upper(b: usize) -> u64 {
+        if b < SUB_BUCKETS {
+            return b as u64;
+        }
+        let octave = b / SUB_BUCKETS + 3;
+        let sub = (b % SUB_BUCKETS) as u64;
+        let shift = octave - 4;
+        (((SUB_BUCKETS as u64) | sub) << shift) + (1u64 << shift) - 1
+    }
+
+    /// Records one duration.
+    pub fn record(&self, d: Duration) {
+        let us = d.as_micros().min(u64::MAX as u128) as u64;
+        self.buckets[Self::bucket_of(us)].fetch_add(1, Relaxed);
+        self.count.fetch_add(1, Relaxed);
+        self.sum_us.fetch_add(us, Relaxed);
+        self.max_us.fetch_max(us, Relaxed);
+    }
+
+    pub fn count(&self) -> u64 {
+        self.count.load(Relaxed)
+    }
+
+    /// The `q`-quantile (0..1) in µs: an upper bound within 6.25 % of the true value,
+    /// never above the maximum seen. 0 when empty.
+    pub fn quantile_us(&self, q: f64) -> u64 {
+        let n = self.count();
+        if n == 0 {
+            return 0;
+        }
+        let rank = ((q.clamp(0.0, 1.0) * n as f64).ceil() as u64).max(1);
+        let mut seen = 0;
+        for (b, c) in self.buckets.iter().enumerate() {
+            seen += c.load(Relaxed);
+            if seen >= rank {
+                return Self::bucket_upper(b).min(self.max_us());
+            }
+        }
+        self.max_us()
+    }
+
+    pub fn max_us(&self) -> u64 {
+        self.max_us.load(Relaxed)
+    }
+
+    pub fn mean_us(&self) -> f64 {
+        let n = self.count();
+        if n == 0 { 0.0 } else { self.sum_us.load(Relaxed) as f64 / n as f64 }
+    }
+
+    /// p50 / p99 / max summary.
+    pub fn summary(&self) -> LatencySummary {
+        LatencySummary {
+            count: self.count(),
+            p50_us: self.quantile_us(0.5),
+            p99_us: self.quantile_us(0.99),
+            max_us: self.max_us(),
+            mean_us: self.mean_us(),
+        }
+    }
+}
+
+/// A latency summary, microseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct LatencySummary {
+    pub count: u64,
+    pub p50_us: u64,
+    pub p99_us: u64,
+    pub max_us: u64,
+    pub mean_us: f64,
+}
+
+/// The pipeline's shared counters.
+#[derive(Default)]
+pub struct Telemetry {
+    /// Frames the source produced.
+    pub captured: AtomicU64,
+    /// Frames dropped because the capture -> process queue was full (oldest dropped).
+    pub dropped_capture: AtomicU64,
+    /// Frames the process stage handled.
+    pub processed: AtomicU64,
+    /// Frames dropped because the process -> sink queue was full (oldest dropped).
+    pub dropped_process: AtomicU64,
+    /// Frames handed to every sink.
+    pub sent: AtomicU64,
+    /// Body-frames sent (sum over frames of the bodies in them).
+    pub body_frames: AtomicU64,
+    /// Bodies in the most recent frame.
+    pub bodies_now: AtomicU64,
+    /// Most bodies seen in one frame.
+    pub bodies_max: AtomicU64,
+    /// Frames whose processing found non-finite or untracked joints (counted, not fatal).
+    pub frames_with_bad_joints: AtomicU64,
+    /// Capture -> all sinks sent, per frame.
+    pub latency: LatencyHistogram,
+    /// Time spent in the process stage per frame.
+    pub process_time: LatencyHistogram,
+    /// The style in effect ("angry 1.00", "neutral"), updated by the process thread when
+    /// it changes (rarely; the lock is never held across I/O).
+    pub style_label: std::sync::Mutex<String>,
+}
+
+impl Telemetry {
+    pub fn new() -> Telemetry {
+        Telemetry::default()
+    }
+
+    /// Notes the bodies of a frame about to be sent.
+    pub fn note_bodies(&self, n: usize) {
+        self.bodies_now.store(n as u64, Relaxed);
+        self.bodies_max.fetch_max(n as u64, Relaxed);
+        self.body_frames.fetch_add(n as u64, Relaxed);
+    }
+
+    /// The style label for the status line.
+    pub fn style(&self) -> String {
+        self.style_label.lock().map(|s| s.clone()).unwrap_or_default()
+    }
+
+    /// A snapshot of every counter.
+    pub fn snapshot(&self) -> TelemetrySnapshot {
+        TelemetrySnapshot {
+            captured: self.captured.load(Relaxed),
+            dropped_capture: self.dropped_capture.load(Relaxed),
+            processed: self.processed.load(Relaxed),
+            dropped_process: self.dropped_process.load(Relaxed),
+            sent: self.sent.load(Relaxed),
+            body_frames: self.body_frames.load(Relaxed),
+            bodies_now: self.bodies_now.load(Relaxed),
+            bodies_max: self.bodies_max.load(Relaxed),
+            frames_with_bad_joints: self.frames_with_bad_joints.load(Relaxed),
+            latency: self.latency.summary(),
+            process_time: self.process_time.summary(),
+        }
+    }
+}
+
+/// Every counter at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct TelemetrySnapshot {
+    pub captured: u64,
+    pub dropped_capture: u64,
+    pub processed: u64,
+    pub dropped_process: u64,
+    pub sent: u64,
+    pub body_frames: u64,
+    pub bodies_now: u64,
+    pub bodies_max: u64,
+    pub frames_with_bad_joints: u64,
+    pub latency: LatencySummary,
+    pub process_time: LatencySummary,
+}
+
+/// Formats microseconds for people: `850 µs`, `1.25 ms`, `2.0 s`.
+pub fn human_us(us: u64) -> String {
+    match us {
+        0..1_000 => format!("{us} µs"),
+        1_000..1_000_000 => format!("{:.2} ms", us as f64 / 1e3),
+        _ => format!("{:.1} s", us as f64 / 1e6),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn buckets_bound_their_values_within_the_resolution() {
+        for us in [0u64, 1, 15, 16, 17, 100, 999, 1000, 1234, 65_535, 1 << 30] {
+            let b = LatencyHistogram::bucket_of(us);
+            let hi = LatencyHistogram::bucket_upper(b);
+            assert!(hi >= us, "{us} -> bucket {b} upper {hi}");
+            assert!((hi - us) as f64 <= us as f64 / 16.0 + 1.0, "{us}: {hi}");
+            if b > 0 {
+                assert!(LatencyHistogram::bucket_upper(b - 1) < us, "{us}");
+            }
+        }
+    }
+
+    #[test]
+    fn quantiles_of_a_known_distribution() {
+        let h = LatencyHistogram::new();
+        for us in 1..=1000u64 {
+            h.record(Duration::from_micros(us));
+        }
+        let p50 = h.quantile_us(0.5);
+        let p99 = h.quantile_us(0.99);
+        assert!((500..=532).contains(&p50), "{p50}");
+        assert!((990..=1000).contains(&p99), "{p99}");
+        assert_eq!(h.max_us(), 1000);
+        assert_eq!(h.count(), 1000);
+        assert!((h.mean_us() - 500.5).abs() < 1e-9);
+        assert_eq!(LatencyHistogram::new().quantile_us(0.5), 0);
+    }
+}

@@ -7,6 +7,16 @@ use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
 // Subcommand modules (one per file).
+pub mod evaluate;
+pub mod extend;
+pub mod features;
+pub mod learn;
+pub mod stylize;
+pub mod convert;
+pub mod inspect;
+pub mod stream;
+pub mod plot;
+pub mod render;
 // [cli-modules]
 
 /// moodcast adds emotion to human motion while it happens.
@@ -40,6 +50,26 @@ pub struct Cli {
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Measure style transfer on actions left out of learning (leave-one-action-out).
+    Evaluate(evaluate::Args),
+    /// Loop a cyclic action (walk, wave) to any length with a cross-faded seam.
+    Extend(extend::Args),
+    /// Print the kinematic emotion cues of a clip (speed, elbow angles, head tilt, ...).
+    Features(features::Args),
+    /// Learn a style model from pairs of clips (styled and neutral, same action).
+    Learn(learn::Args),
+    /// Add an emotion (or any learned style) to a recorded clip.
+    Stylize(stylize::Args),
+    /// Stream skeletons to OSC targets, stylized on the way (the default command).
+    Stream(stream::StreamArgs),
+    /// Show what a motion file holds.
+    Inspect(inspect::InspectArgs),
+    /// Convert a motion file (.bvh, .csv, .mcr) to .mcr, .csv or .bvh.
+    Convert(convert::ConvertArgs),
+    /// Render clips as stick figures side by side (animated GIF or PNG contact sheet).
+    Render(render::Args),
+    /// Plot spectra, style models and kinematic cues (PNG).
+    Plot(plot::Args),
     // [cli-commands]
 }
 
@@ -48,14 +78,20 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     let config = Config::load(cli.config.as_deref())?;
     let command = cli.command.unwrap_or_else(default_command);
     match command {
+        Command::Evaluate(args) => evaluate::run(args, &config),
+        Command::Extend(args) => extend::run(args, &config),
+        Command::Features(args) => features::run(args, &config),
+        Command::Learn(args) => learn::run(args, &config),
+        Command::Stylize(args) => stylize::run(args, &config),
+        Command::Stream(args) => stream::run(args, &config),
+        Command::Inspect(args) => inspect::run(args, &config),
+        Command::Convert(args) => convert::run(args, &config),
+        Command::Render(args) => render::run(args, &config),
+        Command::Plot(args) => plot::run(args, &config),
         // [cli-dispatch]
     }
 }
 
 fn default_command() -> Command {
-    todo_default_command()
-}
-
-fn todo_default_command() -> Command {
-    unreachable!("no subcommands yet")
+    Command::Stream(stream::StreamArgs::default())
 }

@@ -147,6 +147,24 @@ pub struct Frame {
 }
 
 impl Frame {
+    /// Makes `self` equal to `other`, reusing `self`'s body and joint buffers so that a
+    /// recycled frame costs no allocation once its buffers are large enough.
+    pub fn copy_from(&mut self, other: &Frame) {
+        self.time_us = other.time_us;
+        self.seq = other.seq;
+        self.captured = other.captured;
+        self.style.clone_from(&other.style);
+        self.bodies.truncate(other.bodies.len());
+        for (dst, src) in self.bodies.iter_mut().zip(&other.bodies) {
+            dst.id = src.id;
+            dst.joints.clear();
+            dst.joints.extend_from_slice(&src.joints);
+        }
+        for src in &other.bodies[self.bodies.len()..] {
+            self.bodies.push(src.clone());
+        }
+    }
+
     /// Time in seconds since the session start.
     pub fn time_s(&self) -> f64 {
         self.time_us as f64 * 1e-6
@@ -274,6 +292,18 @@ mod tests {
         assert_eq!(clip.gaps()[0].0, 3);
         assert_eq!(clip.body_ids(), vec![3]);
         assert!((clip.duration_s() - 0.133333).abs() < 1e-6);
+    }
+
+    #[test]
+    fn copy_from_makes_an_equal_frame() {
+        let mut a = Frame::default();
+        let mut b = frame(5);
+        b.bodies.push(b.bodies[0].clone());
+        a.copy_from(&b);
+        assert_eq!(a, b);
+        let c = frame(9);
+        a.copy_from(&c);
+        assert_eq!(a, c);
     }
 
     #[test]

@@ -1,0 +1,40 @@
+//! `moodcast convert IN OUT`: any motion file to a recording or CSV.
+
+use crate::config::Config;
+use crate::formats::{read_clip, write_clip};
+use std::path::PathBuf;
+
+/// Convert a motion file: .bvh, Kinect v2 .csv or .mcr in; .mcr (moodcast recording),
+/// .csv (wide export: time_s, body, <Joint>.x/y/z ...) or .bvh out, chosen by extension.
+///
+/// Example: `moodcast convert fixtures/bandai-namco/dataset-1_bow_normal_001.bvh bow.mcr`
+#[derive(Debug, clap::Args)]
+pub struct ConvertArgs {
+    /// The file to read.
+    pub input: PathBuf,
+    /// The file to write (.mcr, .csv or .bvh).
+    pub output: PathBuf,
+    /// BVH length unit in metres (e.g. 0.01 for centimetres); default: from the joint map.
+    #[arg(long, value_name = "METRES")]
+    pub unit: Option<f64>,
+    /// Joint map for BVH input: a shipped name (bandai-namco, cmu) or a TOML file.
+    #[arg(long, value_name = "NAME|FILE")]
+    pub joint_map: Option<String>,
+}
+
+pub fn run(args: ConvertArgs, _config: &Config) -> anyhow::Result<()> {
+    let options = super::inspect::read_options(args.unit, args.joint_map.as_deref())?;
+    let (clip, report) = read_clip(&args.input, &options)?;
+    for w in &report.warnings {
+        tracing::warn!("{w}");
+    }
+    write_clip(&args.output, &clip)?;
+    tracing::info!(
+        "wrote {} frames ({:.2} s, {} joints) to {}",
+        clip.frames.len(),
+        clip.duration_s(),
+        clip.skeleton.len(),
+        args.output.display()
+    );
+    Ok(())
+}

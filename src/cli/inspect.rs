@@ -1,0 +1,165 @@
+//! `moodcast inspect FILE`: what a motion file holds.
+
+use crate::config::Config;
+use crate::formats::{ReadOptions, read_clip};
+use crate::skeleton::{Clip, JointMap, TrackingState};
+use anyhow::Context;
+use serde::Serialize;
+use std::path::PathBuf;
+
+/// Show what a motion file holds: skeleton and joints, rate, frames, duration, bodies,
+/// gaps (dropped frames), tracking quality.
+///
+/// Example: `moodcast inspect fixtures/kinect-v2/Ges01_wavehand.csv`
+#[derive(Debug, clap::Args)]
+pub struct InspectArgs {
+    /// A .bvh, Kinect v2 .csv, wide export .csv or .mcr file.
+    pub file: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// BVH length unit in metres (e.g. 0.01 for centimetres); default: from the joint map.
+    #[arg(long, value_name = "METRES")]
+    pub unit: Option<f64>,
+    /// Joint map for BVH files: a shipped name (bandai-namco, cmu) or a TOML file.
+    #[arg(long, value_name = "NAME|FILE")]
+    pub joint_map: Option<String>,
+}
+
+/// Builds the reader options from the common `--unit` / `--joint-map` flags.
+pub fn read_options(unit: Option<f64>, joint_map: Option<&str>) -> anyhow::Result<ReadOptions> {
+    if let Some(u) = unit
+        && !(u.is_finite() && u > 0.0)
+    {
+        anyhow::bail!("--unit {u}: expected a length in metres > 0 (0.01 for centimetres)");
+    }
+    Ok(ReadOptions {
+        bvh_unit_m: unit,
+        joint_map: joint_map.map(JointMap::by_name_or_path).transpose()?,
+    })
+}
+
+/// What `inspect` reports.
+#[derive(Debug, Serialize)]
+pub struct Inspection {
+    pub file: String,
+    pub skeleton: String,
+    pub joints: Vec<String>,
+    /// Joints that stand for a Kinect v2 joint, as `name=KinectName`.
+    pub kinect_map: Vec<String>,
+    pub rate_hz: f64,
+    pub frames: usize,
+    pub duration_s: f64,
+    pub bodies: Vec<u32>,
+    /// (frame index after the gap, gap seconds).
+    pub gaps: Vec<(usize, f64)>,
+    /// Fractions of joint samples per tracking state.
+    pub tracked_fraction: f64,
+    pub inferred_fraction: f64,
+    pub not_tracked_fraction: f64,
+    pub non_finite_samples: usize,
+    pub warnings: Vec<String>,
+}
+
+/// Inspects a clip already read.
+pub fn inspect_clip(clip: &Clip, warnings: Vec<String>) -> Inspection {
+    let (mut tracked, mut inferred, mut lost, mut bad, mut total) = (0usize, 0usize, 0usize, 0usize, 0usize);
+    for f in &clip.frames {
+        for b in &f.bodies {
+            for j in &b.joints {
+                total += 1;
+                match j.state {
+                    TrackingState::Tracked => tracked += 1,
+                    TrackingState::Inferred => inferred += 1,
+                    TrackingState::NotTracked => lost += 1,
+                }
+                if !j.position.is_finite() {
+                    bad += 1;
+                }
+            }
+        }
+    }
+    let frac = |n: usize| if total > 0 { n as f64 / total as f64 } else { 0.0 };
+    let sk = &clip.skeleton;
+    Inspection {
+        file: clip.source.clone(),
+        skeleton: format!("{} ({:?})", sk.name(), sk.kind()),
+        joints: sk.joint_names().map(str::to_string).collect(),
+        kinect_map: sk
+            .joints()
+            .iter()
+            .filter_map(|j| j.kinect.map(|k| format!("{}={}", j.name, k.name())))
+            .collect(),
+        rate_hz: clip.rate_hz,
+        frames: clip.frames.len(),
+        duration_s: clip.duration_s(),
+        bodies: clip.body_ids(),
+        gaps: clip.gaps(),
+        tracked_fraction: frac(tracked),
+        inferred_fraction: frac(inferred),
+        not_tracked_fraction: frac(lost),
+        non_finite_samples: bad,
+        warnings,
+    }
+}
+
+impl Inspection {
+    /// The text report.
+    pub fn text(&self) -> String {
+        let mut s = String::new();
+        s += &format!("file:      {}\n", self.file);
+        s += &format!("skeleton:  {}, {} joints\n", self.skeleton, self.joints.len());
+        s += &format!("joints:    {}\n", self.joints.join(", "));
+        s += &format!(
+            "kinect v2: {} of 25 joints mapped{}\n",
+            self.kinect_map.len(),
+            if self.kinect_map.len() < 25 && !self.kinect_map.is_empty() {
+                format!(" ({})", self.kinect_map.join(", "))
+            } else {
+                String::new()
+            }
+        );
+        s += &format!("rate:      {:.3} Hz\n", self.rate_hz);
+        s += &format!("frames:    {}\n", self.frames);
+        s += &format!("duration:  {:.3} s\n", self.duration_s);
+        s += &format!(
+            "bodies:    {} (ids {})\n",
+            self.bodies.len(),
+            self.bodies.iter().map(u32::to_string).collect::<Vec<_>>().join(", ")
+        );
+        if self.gaps.is_empty() {
+            s += "gaps:      none\n";
+        } else {
+            let longest = self.gaps.iter().map(|g| g.1).fold(0.0, f64::max);
+            s += &format!(
+                "gaps:      {} (longest {:.1} ms; first before frame {})\n",
+                self.gaps.len(),
+                longest * 1e3,
+                self.gaps[0].0
+            );
+        }
+        s += &format!(
+            "tracking:  {:.1}% tracked, {:.1}% inferred, {:.1}% not tracked, {} non-finite samples\n",
+            self.tracked_fraction * 100.0,
+            self.inferred_fraction * 100.0,
+            self.not_tracked_fraction * 100.0,
+            self.non_finite_samples
+        );
+        for w in &self.warnings {
+            s += &format!("warning:   {w}\n");
+        }
+        s
+    }
+}
+
+pub fn run(args: InspectArgs, _config: &Config) -> anyhow::Result<()> {
+    let options = read_options(args.unit, args.joint_map.as_deref())?;
+    let (clip, report) = read_clip(&args.file, &options)?;
+    let inspection = inspect_clip(&clip, report.warnings);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&inspection).context("encoding JSON")?);
+    } else {
+        print!("{}", inspection.text());
+    }
+    Ok(())
+}

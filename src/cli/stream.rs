@@ -1,0 +1,194 @@
+//! `moodcast stream`: source -> style -> OSC targets, live.
+
+use crate::capture::open_source;
+use crate::capture::replay::ReplayOptions;
+use crate::config::Config;
+use crate::pipeline::{self, FrameWriter, PassThrough, PipelineOptions, Stage};
+use crate::sink::{self, SinkConfig};
+use crate::telemetry::Telemetry;
+use anyhow::Context;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// Stream skeletons to OSC targets, stylized on the way.
+///
+/// The source is a recorded file (.bvh, Kinect v2 .csv, .mcr) replayed at its own pace, a
+/// Kinect (`kinect`, OpenNI2 + NiTE2), or another tracker's OSC output (`osc:PORT`).
+/// With no arguments it replays the bundled recording to 127.0.0.1:9000 in the native
+/// `moodcast` schema: run `oscdump 9000` in another terminal to see it.
+///
+/// Examples:
+///   moodcast stream
+///   moodcast stream --source fixtures/bandai-namco/dataset-1_walk-left_normal_001.bvh --loop --emotion angry
+///   moodcast stream --source kinect --osc 127.0.0.1:39539,vmc --osc 127.0.0.1:7110,osceleton
+///   moodcast stream --speed 0 --out stylized.mcr --stats-json stats.json
+#[derive(Debug, Default, clap::Args)]
+#[command(verbatim_doc_comment, allow_negative_numbers = true)]
+pub struct StreamArgs {
+    /// FILE (.bvh, .csv, .mcr), `kinect`, or `osc:PORT` [config: stream.source].
+    #[arg(long, value_name = "FILE|kinect|osc:PORT")]
+    pub source: Option<String>,
+    /// Replay speed: 1 = real time, 0 = as fast as possible [stream.speed].
+    #[arg(long, value_name = "X")]
+    pub speed: Option<f64>,
+    /// Replay the file again from the start when it ends [stream.loop].
+    #[arg(long = "loop")]
+    pub looped: bool,
+    /// Skip this many seconds at the start of the file [stream.trim_start_s].
+    #[arg(long, value_name = "SECONDS")]
+    pub trim_start: Option<f64>,
+    /// Stop this many seconds into the file [stream.trim_end_s].
+    #[arg(long, value_name = "SECONDS")]
+    pub trim_end: Option<f64>,
+    /// Style to apply: neutral, a shipped style (angry, happy, sad, ...) or a model file [style.emotion].
+    #[arg(long, value_name = "NAME")]
+    pub emotion: Option<String>,
+    /// Intensity: 0 = bypass, 1 = as learned, 2 = exaggerated [style.intensity].
+    #[arg(long, value_name = "A")]
+    pub intensity: Option<f64>,
+    /// OSC target HOST:PORT[,schema]; repeat for several. Schemas: moodcast (default),
+    /// osceleton, vmc, vrchat, nimate. Replaces the config's [[sink]] entries.
+    #[arg(long, value_name = "HOST:PORT[,SCHEMA]", value_parser = SinkConfig::parse_flag)]
+    pub osc: Vec<SinkConfig>,
+    /// Also write the frames exactly as sent to FILE.mcr or FILE.csv.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Write the end-of-run summary as JSON to FILE.
+    #[arg(long, value_name = "FILE")]
+    pub stats_json: Option<PathBuf>,
+    /// No status line on stderr.
+    #[arg(long)]
+    pub no_status: bool,
+    /// BVH length unit in metres (e.g. 0.01); default: from the joint map.
+    #[arg(long, value_name = "METRES")]
+    pub unit: Option<f64>,
+    /// Joint map for BVH sources: a shipped name (bandai-namco, cmu) or a TOML file.
+    #[arg(long, value_name = "NAME|FILE")]
+    pub joint_map: Option<String>,
+}
+
+/// Applies the flags over the configuration.
+pub fn effective_config(args: &StreamArgs, config: &Config) -> anyhow::Result<Config> {
+    let mut c = config.clone();
+    if let Some(s) = &args.source {
+        c.stream.source = s.clone();
+    }
+    if let Some(v) = args.speed {
+        c.stream.speed = v;
+    }
+    if args.looped {
+        c.stream.looped = true;
+    }
+    if let Some(v) = args.trim_start {
+        c.stream.trim_start_s = v;
+    }
+    if let Some(v) = args.trim_end {
+        c.stream.trim_end_s = v;
+    }
+    if let Some(e) = &args.emotion {
+        c.style.emotion = e.clone();
+    }
+    if let Some(a) = args.intensity {
+        c.style.intensity = a;
+    }
+    if !args.osc.is_empty() {
+        c.sink = args.osc.clone();
+    }
+    if args.no_status {
+        c.stream.status_interval_s = 0.0;
+    }
+    c.validate().map_err(|e| {
+        anyhow::anyhow!("{}: found {}, expected {} (from a flag or the config)", e.key, e.found, e.expected)
+    })?;
+    Ok(c)
+}
+
+/// The process stage for the configured style.
+pub fn build_stage(config: &Config) -> anyhow::Result<Box<dyn Stage>> {
+    if config.style.emotion == "neutral" || config.style.intensity == 0.0 {
+        return Ok(Box::new(PassThrough));
+    }
+    anyhow::bail!(
+        "--emotion {}: the streaming style stage is not part of this build yet; use --emotion neutral, or `moodcast stylize` for files",
+        config.style.emotion
+    )
+}
+
+/// A writer for `--out`: a recording or a wide CSV, flushed every frame.
+pub fn output_writer(path: &Path, skeleton: &crate::skeleton::Skeleton, rate_hz: f64, source: &str) -> anyhow::Result<FrameWriter> {
+    use crate::formats::{FileKind, csv_export::CsvWriter, recording::{RecordingHeader, RecordingWriter}};
+    let kind = FileKind::of(path)?;
+    Ok(match kind {
+        FileKind::Recording => {
+            let header = RecordingHeader::new(Arc::new(skeleton.clone()), rate_hz, source);
+            let mut w = RecordingWriter::create(path, &header)?;
+            Box::new(move |f| w.write_frame(f))
+        }
+        FileKind::KinectCsv => {
+            let mut w = CsvWriter::create(path, skeleton)?;
+            Box::new(move |f| w.write_frame(f))
+        }
+        FileKind::Bvh => anyhow::bail!(
+            "--out {}: a live stream is written as .mcr or .csv; convert it afterwards with `moodcast convert {} out.bvh`",
+            path.display(),
+            path.with_extension("mcr").display()
+        ),
+    })
+}
+
+pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
+    let config = effective_config(&args, config)?;
+    let read = super::inspect::read_options(args.unit, args.joint_map.as_deref())?;
+    let replay = ReplayOptions {
+        speed: config.stream.speed,
+        looped: config.stream.looped,
+        trim_start_s: config.stream.trim_start_s,
+        trim_end_s: config.stream.trim_end_s,
+    };
+    let source = open_source(&config.stream.source, replay, &read, &config.capture)
+        .with_context(|| format!("opening the source `{}`", config.stream.source))?;
+    let skeleton = source.skeleton();
+    let stage = build_stage(&config)?;
+    let sinks = sink::build_all(&config.sink)?;
+    let output = match &args.out {
+        Some(p) => Some(output_writer(p, &skeleton, source.nominal_rate_hz(), &source.describe())?),
+        None => None,
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        // A second Ctrl-C while shutting down exits at once.
+        let _ = ctrlc::set_handler(move || {
+            if stop.swap(true, Ordering::Relaxed) {
+                std::process::exit(130);
+            }
+        });
+    }
+    tracing::info!("source: {}", source.describe());
+    for s in &sinks {
+        tracing::info!("target: {}", s.label());
+    }
+    let status_interval =
+        (config.stream.status_interval_s > 0.0).then(|| Duration::from_secs_f64(config.stream.status_interval_s));
+    let summary = pipeline::run(
+        source,
+        stage,
+        sinks,
+        PipelineOptions {
+            queue_frames: config.stream.queue_frames,
+            status_interval,
+            output_writer: output,
+            ..Default::default()
+        },
+        stop,
+        Arc::new(Telemetry::new()),
+    )?;
+    eprintln!("{}", summary.report());
+    if let Some(p) = &args.stats_json {
+        let json = serde_json::to_string_pretty(&summary).context("encoding the summary")?;
+        std::fs::write(p, json + "\n").with_context(|| format!("writing {}", p.display()))?;
+    }
+    Ok(())
+}
