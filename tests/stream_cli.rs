@@ -170,3 +170,30 @@ fn inspect_and_convert_work_on_the_fixtures() {
         assert_eq!(v["frames"], 138, "{ext}");
     }
 }
+
+#[test]
+fn ctrl_c_shuts_a_looped_stream_down_cleanly_with_a_summary() {
+    let port = UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let stats = tempfile::NamedTempFile::new().unwrap();
+    let child = moodcast()
+        .args(["stream", "--source", &fixture("kinect-v2/Ges01_wavehand.csv"), "--loop", "--no-status"])
+        .args(["--osc", &format!("127.0.0.1:{port}")])
+        .args(["--stats-json", &stats.path().display().to_string()])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(800));
+    let killed = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(killed.success());
+    let t = Instant::now();
+    let out = child.wait_with_output().unwrap();
+    assert!(t.elapsed() < Duration::from_secs(5), "shutdown took {:?}", t.elapsed());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("frames captured"), "the summary is printed: {err}");
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(stats.path()).unwrap()).unwrap();
+    assert_eq!(summary["interrupted"], true);
+    let sent = summary["telemetry"]["sent"].as_u64().unwrap();
+    assert!((10..=40).contains(&sent), "about 0.8 s at 30 fps, got {sent}");
+    assert_eq!(summary["telemetry"]["captured"], summary["telemetry"]["sent"]);
+}
