@@ -156,6 +156,13 @@ fn inspect_and_convert_work_on_the_fixtures() {
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("25 joints") && text.contains("frames:") && text.contains("inferred"), "{text}");
+    let out = moodcast().args(["inspect", &fixture("bandai-namco/dataset-1_walk-left_normal_001.bvh")]).output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("class:     whole-body"), "{text}");
+    let period_line = text.lines().find(|l| l.starts_with("period:")).expect("a period line");
+    let seconds: f64 = period_line.split_whitespace().nth(1).unwrap().parse().unwrap();
+    assert!((1.0..1.25).contains(&seconds), "a walk cycle of about 1.1 s: {period_line}");
     let dir = tempfile::tempdir().unwrap();
     for ext in ["mcr", "csv"] {
         let dst = dir.path().join(format!("bow.{ext}"));

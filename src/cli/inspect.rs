@@ -3,6 +3,9 @@
 use crate::config::Config;
 use crate::formats::{ReadOptions, read_clip};
 use crate::skeleton::{Clip, JointMap, TrackingState};
+use crate::style::classes::ClassThresholds;
+use crate::style::period::find_period;
+use crate::style::tracks::LocalTracks;
 use anyhow::Context;
 use serde::Serialize;
 use std::path::PathBuf;
@@ -58,7 +61,24 @@ pub struct Inspection {
     pub inferred_fraction: f64,
     pub not_tracked_fraction: f64,
     pub non_finite_samples: usize,
+    /// The action's period (thesis §4.7), or why there is none.
+    pub period: Option<PeriodReport>,
+    pub period_note: Option<String>,
+    /// Body-part class (thesis Table 4.1) of the first body's motion.
+    pub class: Option<String>,
+    /// Share of the motion energy in the legs (the class is read off it).
+    pub lower_body_fraction: Option<f64>,
     pub warnings: Vec<String>,
+}
+
+/// The period part of `inspect`.
+#[derive(Debug, Serialize)]
+pub struct PeriodReport {
+    pub seconds: f64,
+    pub frames: f64,
+    pub joint: String,
+    pub score: f64,
+    pub cycles: f64,
 }
 
 /// Inspects a clip already read.
@@ -80,6 +100,24 @@ pub fn inspect_clip(clip: &Clip, warnings: Vec<String>) -> Inspection {
         }
     }
     let frac = |n: usize| if total > 0 { n as f64 / total as f64 } else { 0.0 };
+    let (period, period_note) = match find_period(clip) {
+        Ok(p) => (
+            Some(PeriodReport {
+                seconds: p.seconds,
+                frames: p.frames,
+                joint: p.joint_name,
+                score: p.score,
+                cycles: p.cycles,
+            }),
+            None,
+        ),
+        Err(e) => (None, Some(e.to_string())),
+    };
+    let classification = clip.body_ids().first().and_then(|&id| {
+        LocalTracks::from_clip(clip, id, None)
+            .ok()
+            .and_then(|t| t.classify(&ClassThresholds::default()))
+    });
     let sk = &clip.skeleton;
     Inspection {
         file: clip.source.clone(),
@@ -99,6 +137,10 @@ pub fn inspect_clip(clip: &Clip, warnings: Vec<String>) -> Inspection {
         inferred_fraction: frac(inferred),
         not_tracked_fraction: frac(lost),
         non_finite_samples: bad,
+        period,
+        period_note,
+        class: classification.as_ref().map(|c| c.class.name().to_string()),
+        lower_body_fraction: classification.map(|c| c.lower_fraction),
         warnings,
     }
 }
@@ -145,6 +187,19 @@ impl Inspection {
             self.not_tracked_fraction * 100.0,
             self.non_finite_samples
         );
+        match (&self.period, &self.period_note) {
+            (Some(p), _) => {
+                s += &format!(
+                    "period:    {:.3} s ({:.1} frames, {:.1} cycles; most periodic joint {}, repeat score {:.2})\n",
+                    p.seconds, p.frames, p.cycles, p.joint, p.score
+                )
+            }
+            (None, Some(why)) => s += &format!("period:    none ({why})\n"),
+            (None, None) => {}
+        }
+        if let (Some(c), Some(f)) = (&self.class, self.lower_body_fraction) {
+            s += &format!("class:     {c} ({:.0}% of the motion energy in the legs)\n", f * 100.0);
+        }
         for w in &self.warnings {
             s += &format!("warning:   {w}\n");
         }
