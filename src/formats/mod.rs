@@ -2,18 +2,26 @@
 //! the file and, where it has one, the line.
 //!
 //! - [`bvh`]: BVH motion capture (any channel layout and Euler order), forward kinematics
-//!   to world positions in metres; also BVH out.
-//! - [`kinect_csv`]: Kinect v2 body frames as written by Microsoft's KinectReader.
+//!   to world positions in metres.
+//! - [`kinect_csv`]: Kinect v2 body frames as written by Microsoft's KinectReader (and,
+//!   by the first line, moodcast's own CSV export read back).
 //! - [`recording`]: moodcast's own `.mcr` recordings (JSON Lines, crash-safe).
 //! - [`csv_export`]: the wide CSV export (one row per body per frame).
+//!
+//! Writers: [`write_clip`] writes a whole clip by extension; [`FrameWriter`] streams frames
+//! (`.mcr` or `.csv`, flushed every frame) for `stream --out` and `record`.
 
 pub mod bvh;
+pub mod bvh_write;
 pub mod csv_export;
 pub mod kinect_csv;
 pub mod recording;
 
-use crate::skeleton::{Clip, JointMap};
+use crate::skeleton::{Clip, Frame, JointMap};
 use std::path::Path;
+
+pub use csv_export::CsvWriter;
+pub use recording::{RecordingHeader, RecordingWriter};
 
 /// An error reading or writing a motion file.
 #[derive(Debug, thiserror::Error)]
@@ -93,8 +101,8 @@ impl FileKind {
 /// Options for reading any motion file.
 #[derive(Debug, Clone, Default)]
 pub struct ReadOptions {
-    /// BVH length unit in metres (overrides the joint map's; default: the detected map's
-    /// unit, else centimetres when the hips stand above 3 units, else metres).
+    /// BVH length unit in metres (overrides the joint map's; default: the map's `unit_m`,
+    /// else a guess from the figure's size, see [`bvh::guess_unit_m`]).
     pub bvh_unit_m: Option<f64>,
     /// Joint map onto Kinect v2 for BVH files (default: the shipped map that fits).
     pub joint_map: Option<JointMap>,
@@ -107,6 +115,99 @@ pub struct ReadReport {
     /// Human-readable notes ("cut off at byte 12345 (line 40): replaying the 38 complete
     /// frames before it").
     pub warnings: Vec<String>,
+}
+
+impl ReadReport {
+    /// Records a warning and logs it.
+    pub fn warn(&mut self, message: String) {
+        tracing::warn!("{message}");
+        self.warnings.push(message);
+    }
+}
+
+/// Reads a text file, with a clear error for a file that is not UTF-8 text (a binary
+/// file given by mistake): the byte offset and line of the first bad byte.
+pub(crate) fn read_text(path: &Path) -> Result<String, FormatError> {
+    let label = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| FormatError::io(&label, e))?;
+    text_of(bytes, &label)
+}
+
+/// `bytes` as text, or a [`FormatError::Parse`] at the line of the first invalid byte.
+pub(crate) fn text_of(bytes: Vec<u8>, label: &str) -> Result<String, FormatError> {
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let bytes = e.as_bytes();
+        let line = bytes[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+        FormatError::parse(
+            label,
+            line,
+            format!(
+                "not a text file: byte {at} (0x{:02x}) is not UTF-8",
+                bytes[at]
+            ),
+        )
+    })
+}
+
+/// A streaming writer for any format moodcast writes frame by frame, chosen by the
+/// output's extension: `.mcr`/`.jsonl` (recording) or `.csv` (wide export). Every
+/// [`FrameWriter::write_frame`] writes and flushes one frame.
+pub enum FrameWriter {
+    Recording(RecordingWriter),
+    Csv(CsvWriter),
+}
+
+impl FrameWriter {
+    /// Creates (truncates) `path` and writes its header (a CSV export uses only the
+    /// header's skeleton). `.bvh` is a [`FormatError::Invalid`]: the retargeting BVH
+    /// writer needs the whole clip (bone lengths are medians over it).
+    pub fn create(path: &Path, header: &RecordingHeader) -> Result<FrameWriter, FormatError> {
+        match FileKind::of(path)? {
+            FileKind::Recording => Ok(FrameWriter::Recording(RecordingWriter::create(
+                path, header,
+            )?)),
+            FileKind::KinectCsv => Ok(FrameWriter::Csv(CsvWriter::create(path, &header.skeleton)?)),
+            FileKind::Bvh => Err(bvh_out_refused(path)),
+        }
+    }
+
+    /// Writes one frame and flushes it.
+    pub fn write_frame(&mut self, frame: &Frame) -> Result<(), FormatError> {
+        match self {
+            FrameWriter::Recording(w) => w.write_frame(frame),
+            FrameWriter::Csv(w) => w.write_frame(frame),
+        }
+    }
+
+    /// Flushes and syncs the file to disk.
+    pub fn finish(self) -> Result<(), FormatError> {
+        match self {
+            FrameWriter::Recording(w) => w.finish(),
+            FrameWriter::Csv(w) => w.finish(),
+        }
+    }
+}
+
+fn bvh_out_refused(path: &Path) -> FormatError {
+    FormatError::invalid(
+        &path.display().to_string(),
+        "BVH cannot be written frame by frame: the retargeting BVH writer (formats::bvh_write, used by write_clip and `convert`) needs the whole clip; stream to .mcr or .csv and convert that to .bvh afterwards",
+    )
+}
+
+/// Writes a whole clip, chosen by extension: `.mcr`/`.jsonl` (recording, see
+/// [`recording::write_file`]), `.csv` (wide export, see [`csv_export::write_file`]) or
+/// `.bvh` (rotations retargeted from the positions, see [`bvh_write`]: centimetres, ZXY,
+/// CMU-style joint names, floor at y = 0).
+pub fn write_clip(path: &Path, clip: &Clip) -> Result<(), FormatError> {
+    match FileKind::of(path)? {
+        FileKind::Recording => recording::write_file(path, clip),
+        FileKind::KinectCsv => csv_export::write_file(path, clip),
+        FileKind::Bvh => {
+            bvh_write::write_file(path, clip, &bvh_write::BvhWriteOptions::default()).map(|_| ())
+        }
+    }
 }
 
 /// Reads any motion file moodcast knows, chosen by extension.
