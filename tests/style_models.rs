@@ -47,7 +47,7 @@ fn every_shipped_style_is_embedded_credited_and_small() {
                 .class_model(class)
                 .unwrap_or_else(|| panic!("{name}: no {class}"));
             for k in [
-                KinectJoint::HandLeft,
+                KinectJoint::WristLeft,
                 KinectJoint::KneeRight,
                 KinectJoint::SpineBase,
             ] {
