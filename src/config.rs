@@ -125,10 +125,18 @@ impl StreamConfig {
             ));
         }
         if !(self.trim_start_s.is_finite() && self.trim_start_s >= 0.0) {
-            return Err(KeyError::new("stream.trim_start_s", self.trim_start_s, "seconds >= 0"));
+            return Err(KeyError::new(
+                "stream.trim_start_s",
+                self.trim_start_s,
+                "seconds >= 0",
+            ));
         }
         if !(self.trim_end_s.is_finite() && self.trim_end_s >= 0.0) {
-            return Err(KeyError::new("stream.trim_end_s", self.trim_end_s, "seconds >= 0 (0 = to the end)"));
+            return Err(KeyError::new(
+                "stream.trim_end_s",
+                self.trim_end_s,
+                "seconds >= 0 (0 = to the end)",
+            ));
         }
         if self.trim_end_s > 0.0 && self.trim_end_s <= self.trim_start_s {
             return Err(KeyError::new(
@@ -138,13 +146,25 @@ impl StreamConfig {
             ));
         }
         if self.queue_frames == 0 || self.queue_frames > 4096 {
-            return Err(KeyError::new("stream.queue_frames", self.queue_frames, "1..=4096 frames"));
+            return Err(KeyError::new(
+                "stream.queue_frames",
+                self.queue_frames,
+                "1..=4096 frames",
+            ));
         }
         if !(self.status_interval_s.is_finite() && self.status_interval_s >= 0.0) {
-            return Err(KeyError::new("stream.status_interval_s", self.status_interval_s, "seconds >= 0"));
+            return Err(KeyError::new(
+                "stream.status_interval_s",
+                self.status_interval_s,
+                "seconds >= 0",
+            ));
         }
         if self.source.trim().is_empty() {
-            return Err(KeyError::new("stream.source", "\"\"", "a file path, `kinect` or `osc:PORT`"));
+            return Err(KeyError::new(
+                "stream.source",
+                "\"\"",
+                "a file path, `kinect` or `osc:PORT`",
+            ));
         }
         Ok(())
     }
@@ -215,17 +235,30 @@ mod tests {
     fn the_shipped_default_parses_and_validates() {
         let c = Config::default();
         assert_eq!(c.stream.source, DEFAULT_SOURCE);
-        assert_eq!(Config::load(None).unwrap(), c, "config/default.toml and Config::default() differ");
+        assert_eq!(
+            Config::load(None).unwrap(),
+            c,
+            "config/default.toml and Config::default() differ"
+        );
         assert!(!c.sink.is_empty());
     }
 
     #[test]
     fn errors_name_the_file_and_key() {
-        let e = Config::from_toml("[stream]\nspeed = -2\n", "my.toml").unwrap_err().to_string();
-        assert!(e.contains("my.toml") && e.contains("stream.speed") && e.contains("-2"), "{e}");
-        let e = Config::from_toml("[stream]\nspede = 2\n", "my.toml").unwrap_err().to_string();
+        let e = Config::from_toml("[stream]\nspeed = -2\n", "my.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("my.toml") && e.contains("stream.speed") && e.contains("-2"),
+            "{e}"
+        );
+        let e = Config::from_toml("[stream]\nspede = 2\n", "my.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("my.toml") && e.contains("spede"), "{e}");
-        let e = Config::from_toml("[stream]\nspeed = \"fast\"\n", "my.toml").unwrap_err().to_string();
+        let e = Config::from_toml("[stream]\nspeed = \"fast\"\n", "my.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("line 2"), "{e}");
     }
 }

@@ -22,7 +22,7 @@ use crate::formats::FormatError;
 use crate::sink::{Sink, SinkStats};
 use crate::skeleton::{CaptureStamp, Frame, Skeleton};
 use crate::telemetry::{Telemetry, TelemetrySnapshot, human_us};
-use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError, bounded};
+use crossbeam_channel::{Receiver, Sender, TrySendError, bounded};
 use serde::{Deserialize, Serialize};
 use std::io::IsTerminal;
 use std::sync::Arc;
@@ -207,7 +207,11 @@ impl Summary {
             t.body_frames,
             t.bodies_max,
             self.elapsed_s,
-            if self.elapsed_s > 0.0 { t.sent as f64 / self.elapsed_s } else { 0.0 },
+            if self.elapsed_s > 0.0 {
+                t.sent as f64 / self.elapsed_s
+            } else {
+                0.0
+            },
             t.dropped_capture,
             t.dropped_process,
             self.stage,
@@ -310,7 +314,8 @@ pub fn run(
         let t = &telemetry;
         let stop = &stop;
         let capture = {
-            let (tx, oldest, pool_tx, pool_rx) = (cap_tx, proc_rx.clone(), pool_tx.clone(), pool_rx);
+            let (tx, oldest, pool_tx, pool_rx) =
+                (cap_tx, proc_rx.clone(), pool_tx.clone(), pool_rx);
             let raw_writer = &mut raw_writer;
             std::thread::Builder::new()
                 .name("moodcast-capture".into())
@@ -343,11 +348,8 @@ pub fn run(
                     let mut last_style: Option<(Option<Arc<str>>, f32)> = None;
                     for mut frame in rx.iter() {
                         if let Some(c) = &controls {
-                            loop {
-                                match c.try_recv() {
-                                    Ok(cmd) => stage.control(&cmd),
-                                    Err(TryRecvError::Empty | TryRecvError::Disconnected) => break,
-                                }
+                            while let Ok(cmd) = c.try_recv() {
+                                stage.control(&cmd);
                             }
                         }
                         let t0 = Instant::now();
@@ -433,8 +435,12 @@ pub fn run(
             eprintln!();
         }
         (
-            capture.join().map_err(|_| PipelineError::Panicked("capture")),
-            process.join().map_err(|_| PipelineError::Panicked("process")),
+            capture
+                .join()
+                .map_err(|_| PipelineError::Panicked("capture")),
+            process
+                .join()
+                .map_err(|_| PipelineError::Panicked("process")),
             sink.join().map_err(|_| PipelineError::Panicked("sink")),
         )
     });
@@ -528,12 +534,25 @@ mod tests {
 
     fn run_clip(n: usize, speed: f64, delay: Duration, queue: usize) -> (Summary, Vec<(u64, f64)>) {
         let seen = Arc::new(Mutex::new(Vec::new()));
-        let src = ReplaySource::new(clip(n), ReplayOptions { speed, ..Default::default() }).unwrap();
+        let src = ReplaySource::new(
+            clip(n),
+            ReplayOptions {
+                speed,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let summary = run(
             Box::new(src),
             Box::new(PassThrough),
-            vec![Box::new(Collect { seen: seen.clone(), delay })],
-            PipelineOptions { queue_frames: queue, ..Default::default() },
+            vec![Box::new(Collect {
+                seen: seen.clone(),
+                delay,
+            })],
+            PipelineOptions {
+                queue_frames: queue,
+                ..Default::default()
+            },
             Arc::new(AtomicBool::new(false)),
             Arc::new(Telemetry::new()),
         )
@@ -546,10 +565,17 @@ mod tests {
     fn as_fast_as_possible_loses_nothing_and_keeps_order() {
         let (summary, seen) = run_clip(300, 0.0, Duration::ZERO, 2);
         assert_eq!(seen.len(), 300);
-        assert!(seen.iter().enumerate().all(|(i, &(seq, x))| seq == i as u64 && x == i as f64));
+        assert!(
+            seen.iter()
+                .enumerate()
+                .all(|(i, &(seq, x))| seq == i as u64 && x == i as f64)
+        );
         assert_eq!(summary.telemetry.captured, 300);
         assert_eq!(summary.telemetry.sent, 300);
-        assert_eq!(summary.telemetry.dropped_capture + summary.telemetry.dropped_process, 0);
+        assert_eq!(
+            summary.telemetry.dropped_capture + summary.telemetry.dropped_process,
+            0
+        );
         assert_eq!(summary.telemetry.body_frames, 300);
         assert_eq!(summary.sinks[0].stats.frames, 300);
         assert!(!summary.interrupted);
@@ -572,7 +598,15 @@ mod tests {
     #[test]
     fn stop_ends_the_run_and_is_reported() {
         let stop = Arc::new(AtomicBool::new(false));
-        let src = ReplaySource::new(clip(30), ReplayOptions { speed: 1.0, looped: true, ..Default::default() }).unwrap();
+        let src = ReplaySource::new(
+            clip(30),
+            ReplayOptions {
+                speed: 1.0,
+                looped: true,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let s2 = stop.clone();
         let stopper = std::thread::spawn(move || {
             std::thread::sleep(Duration::from_millis(150));
@@ -583,7 +617,10 @@ mod tests {
             Box::new(src),
             Box::new(PassThrough),
             vec![],
-            PipelineOptions { queue_frames: 4, ..Default::default() },
+            PipelineOptions {
+                queue_frames: 4,
+                ..Default::default()
+            },
             stop,
             Arc::new(Telemetry::new()),
         )
@@ -596,17 +633,32 @@ mod tests {
 
     #[test]
     fn writer_errors_end_the_pipeline_with_the_error() {
-        let src = ReplaySource::new(clip(50), ReplayOptions { speed: 0.0, ..Default::default() }).unwrap();
+        let src = ReplaySource::new(
+            clip(50),
+            ReplayOptions {
+                speed: 0.0,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let mut n = 0;
         let writer: FrameWriter = Box::new(move |_f| {
             n += 1;
-            if n == 10 { Err(FormatError::invalid("out.mcr", "disk full")) } else { Ok(()) }
+            if n == 10 {
+                Err(FormatError::invalid("out.mcr", "disk full"))
+            } else {
+                Ok(())
+            }
         });
         let e = run(
             Box::new(src),
             Box::new(PassThrough),
             vec![],
-            PipelineOptions { queue_frames: 4, output_writer: Some(writer), ..Default::default() },
+            PipelineOptions {
+                queue_frames: 4,
+                output_writer: Some(writer),
+                ..Default::default()
+            },
             Arc::new(AtomicBool::new(false)),
             Arc::new(Telemetry::new()),
         )

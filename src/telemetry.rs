@@ -95,7 +95,11 @@ impl LatencyHistogram {
 
     pub fn mean_us(&self) -> f64 {
         let n = self.count();
-        if n == 0 { 0.0 } else { self.sum_us.load(Relaxed) as f64 / n as f64 }
+        if n == 0 {
+            0.0
+        } else {
+            self.sum_us.load(Relaxed) as f64 / n as f64
+        }
     }
 
     /// p50 / p99 / max summary.
@@ -141,6 +145,24 @@ pub struct Telemetry {
     pub bodies_max: AtomicU64,
     /// Frames whose processing found non-finite or untracked joints (counted, not fatal).
     pub frames_with_bad_joints: AtomicU64,
+    /// Joint samples the style stage held at their last reliable position (not
+    /// tracked, inferred, confidence < 0.5 or non-finite), summed over bodies and frames.
+    pub joints_held: AtomicU64,
+    /// Bodies the style stage started (a new id, or back after its state was released).
+    pub bodies_started: AtomicU64,
+    /// Bodies whose state the style stage released (unseen longer than the timeout).
+    pub bodies_released: AtomicU64,
+    /// Bodies the style stage could not take: more than six at once, a wrong joint
+    /// count, or never any reliable hips (counted per frame, left out of the output).
+    pub bodies_rejected: AtomicU64,
+    /// Control commands applied (OSC control port and keyboard).
+    pub control_applied: AtomicU64,
+    /// Control datagrams dropped as malformed (not OSC, unknown address, wrong types).
+    pub control_malformed: AtomicU64,
+    /// Control commands rejected (an unknown style name or unreadable model file).
+    pub control_rejected: AtomicU64,
+    /// Control commands dropped because the stage's control queue was full.
+    pub control_dropped: AtomicU64,
     /// Capture -> all sinks sent, per frame.
     pub latency: LatencyHistogram,
     /// Time spent in the process stage per frame.
@@ -164,7 +186,10 @@ impl Telemetry {
 
     /// The style label for the status line.
     pub fn style(&self) -> String {
-        self.style_label.lock().map(|s| s.clone()).unwrap_or_default()
+        self.style_label
+            .lock()
+            .map(|s| s.clone())
+            .unwrap_or_default()
     }
 
     /// A snapshot of every counter.
@@ -179,6 +204,14 @@ impl Telemetry {
             bodies_now: self.bodies_now.load(Relaxed),
             bodies_max: self.bodies_max.load(Relaxed),
             frames_with_bad_joints: self.frames_with_bad_joints.load(Relaxed),
+            joints_held: self.joints_held.load(Relaxed),
+            bodies_started: self.bodies_started.load(Relaxed),
+            bodies_released: self.bodies_released.load(Relaxed),
+            bodies_rejected: self.bodies_rejected.load(Relaxed),
+            control_applied: self.control_applied.load(Relaxed),
+            control_malformed: self.control_malformed.load(Relaxed),
+            control_rejected: self.control_rejected.load(Relaxed),
+            control_dropped: self.control_dropped.load(Relaxed),
             latency: self.latency.summary(),
             process_time: self.process_time.summary(),
         }
@@ -197,6 +230,14 @@ pub struct TelemetrySnapshot {
     pub bodies_now: u64,
     pub bodies_max: u64,
     pub frames_with_bad_joints: u64,
+    pub joints_held: u64,
+    pub bodies_started: u64,
+    pub bodies_released: u64,
+    pub bodies_rejected: u64,
+    pub control_applied: u64,
+    pub control_malformed: u64,
+    pub control_rejected: u64,
+    pub control_dropped: u64,
     pub latency: LatencySummary,
     pub process_time: LatencySummary,
 }

@@ -63,7 +63,10 @@ impl ReplaySource {
             )));
         }
         let Some(first) = clip.frames.first().map(|f| f.time_us) else {
-            return Err(CaptureError::Config(format!("{}: the file has no frames to replay", clip.source)));
+            return Err(CaptureError::Config(format!(
+                "{}: the file has no frames to replay",
+                clip.source
+            )));
         };
         let start = first + (options.trim_start_s * 1e6).round() as i64;
         let end = if options.trim_end_s > 0.0 {
@@ -71,20 +74,29 @@ impl ReplaySource {
         } else {
             i64::MAX
         };
-        clip.frames.retain(|f| f.time_us >= start && f.time_us <= end);
+        clip.frames
+            .retain(|f| f.time_us >= start && f.time_us <= end);
         let Some(t0) = clip.frames.first().map(|f| f.time_us) else {
             return Err(CaptureError::Config(format!(
                 "{}: no frames between {:.3} s and {} (the clip lasts {:.3} s)",
                 clip.source,
                 options.trim_start_s,
-                if options.trim_end_s > 0.0 { format!("{:.3} s", options.trim_end_s) } else { "the end".into() },
+                if options.trim_end_s > 0.0 {
+                    format!("{:.3} s", options.trim_end_s)
+                } else {
+                    "the end".into()
+                },
                 clip.duration_s()
             )));
         };
         for f in &mut clip.frames {
             f.time_us -= t0;
         }
-        let period_us = if clip.rate_hz > 0.0 { (1e6 / clip.rate_hz).round() as i64 } else { 33_333 };
+        let period_us = if clip.rate_hz > 0.0 {
+            (1e6 / clip.rate_hz).round() as i64
+        } else {
+            33_333
+        };
         let last = clip.frames.last().map_or(0, |f| f.time_us);
         Ok(ReplaySource {
             pass_length_us: last + period_us,
@@ -172,7 +184,11 @@ impl Source for ReplaySource {
         Ok(self.next_frame_into(stop, &mut f)?.then_some(f))
     }
 
-    fn next_frame_into(&mut self, stop: &AtomicBool, frame: &mut Frame) -> Result<bool, CaptureError> {
+    fn next_frame_into(
+        &mut self,
+        stop: &AtomicBool,
+        frame: &mut Frame,
+    ) -> Result<bool, CaptureError> {
         let Some(i) = self.advance() else {
             return Ok(false);
         };
@@ -231,12 +247,22 @@ mod tests {
 
     #[test]
     fn trims_rebases_and_loops_with_monotonic_time() {
-        let opts = ReplayOptions { speed: 0.0, looped: true, trim_start_s: 0.02, trim_end_s: 0.05 };
+        let opts = ReplayOptions {
+            speed: 0.0,
+            looped: true,
+            trim_start_s: 0.02,
+            trim_end_s: 0.05,
+        };
         let mut src = ReplaySource::new(clip(10), opts).unwrap();
         assert_eq!(src.clip().frames.len(), 4); // 20, 30, 40, 50 ms
         let frames = drain(&mut src, 9);
         let times: Vec<i64> = frames.iter().map(|f| f.time_us).collect();
-        assert_eq!(times, vec![0, 10_000, 20_000, 30_000, 40_000, 50_000, 60_000, 70_000, 80_000]);
+        assert_eq!(
+            times,
+            vec![
+                0, 10_000, 20_000, 30_000, 40_000, 50_000, 60_000, 70_000, 80_000
+            ]
+        );
         assert_eq!(frames[4].bodies[0].joints[0].position, DVec3::splat(2.0));
         assert!(frames.windows(2).all(|w| w[1].seq == w[0].seq + 1));
         assert_eq!(src.passes(), 2);
@@ -245,7 +271,14 @@ mod tests {
     #[test]
     fn paced_replay_takes_the_clip_duration_over_the_speed() {
         // 10 frames at 100 Hz = 90 ms of clip; at 3x about 30 ms.
-        let mut src = ReplaySource::new(clip(10), ReplayOptions { speed: 3.0, ..Default::default() }).unwrap();
+        let mut src = ReplaySource::new(
+            clip(10),
+            ReplayOptions {
+                speed: 3.0,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let t = Instant::now();
         assert_eq!(drain(&mut src, 100).len(), 10);
         let ms = t.elapsed().as_secs_f64() * 1e3;
@@ -254,7 +287,14 @@ mod tests {
 
     #[test]
     fn stop_ends_a_paced_replay_promptly() {
-        let mut src = ReplaySource::new(clip(10), ReplayOptions { speed: 0.001, ..Default::default() }).unwrap();
+        let mut src = ReplaySource::new(
+            clip(10),
+            ReplayOptions {
+                speed: 0.001,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let stop = AtomicBool::new(false);
         assert!(src.next_frame(&stop).unwrap().is_some());
         stop.store(true, Ordering::Relaxed);
@@ -265,8 +305,23 @@ mod tests {
 
     #[test]
     fn bad_options_and_empty_ranges_are_errors() {
-        assert!(ReplaySource::new(clip(10), ReplayOptions { speed: -1.0, ..Default::default() }).is_err());
-        let e = ReplaySource::new(clip(10), ReplayOptions { trim_start_s: 5.0, ..Default::default() });
+        assert!(
+            ReplaySource::new(
+                clip(10),
+                ReplayOptions {
+                    speed: -1.0,
+                    ..Default::default()
+                }
+            )
+            .is_err()
+        );
+        let e = ReplaySource::new(
+            clip(10),
+            ReplayOptions {
+                trim_start_s: 5.0,
+                ..Default::default()
+            },
+        );
         assert!(e.err().unwrap().to_string().contains("no frames between"));
         assert!(ReplaySource::new(clip(0), ReplayOptions::default()).is_err());
     }

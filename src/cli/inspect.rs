@@ -83,7 +83,8 @@ pub struct PeriodReport {
 
 /// Inspects a clip already read.
 pub fn inspect_clip(clip: &Clip, warnings: Vec<String>) -> Inspection {
-    let (mut tracked, mut inferred, mut lost, mut bad, mut total) = (0usize, 0usize, 0usize, 0usize, 0usize);
+    let (mut tracked, mut inferred, mut lost, mut bad, mut total) =
+        (0usize, 0usize, 0usize, 0usize, 0usize);
     for f in &clip.frames {
         for b in &f.bodies {
             for j in &b.joints {
@@ -99,7 +100,13 @@ pub fn inspect_clip(clip: &Clip, warnings: Vec<String>) -> Inspection {
             }
         }
     }
-    let frac = |n: usize| if total > 0 { n as f64 / total as f64 } else { 0.0 };
+    let frac = |n: usize| {
+        if total > 0 {
+            n as f64 / total as f64
+        } else {
+            0.0
+        }
+    };
     let (period, period_note) = match find_period(clip) {
         Ok(p) => (
             Some(PeriodReport {
@@ -150,7 +157,11 @@ impl Inspection {
     pub fn text(&self) -> String {
         let mut s = String::new();
         s += &format!("file:      {}\n", self.file);
-        s += &format!("skeleton:  {}, {} joints\n", self.skeleton, self.joints.len());
+        s += &format!(
+            "skeleton:  {}, {} joints\n",
+            self.skeleton,
+            self.joints.len()
+        );
         s += &format!("joints:    {}\n", self.joints.join(", "));
         s += &format!(
             "kinect v2: {} of 25 joints mapped{}\n",
@@ -167,7 +178,11 @@ impl Inspection {
         s += &format!(
             "bodies:    {} (ids {})\n",
             self.bodies.len(),
-            self.bodies.iter().map(u32::to_string).collect::<Vec<_>>().join(", ")
+            self.bodies
+                .iter()
+                .map(u32::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
         );
         if self.gaps.is_empty() {
             s += "gaps:      none\n";
@@ -198,7 +213,10 @@ impl Inspection {
             (None, None) => {}
         }
         if let (Some(c), Some(f)) = (&self.class, self.lower_body_fraction) {
-            s += &format!("class:     {c} ({:.0}% of the motion energy in the legs)\n", f * 100.0);
+            s += &format!(
+                "class:     {c} ({:.0}% of the motion energy in the legs)\n",
+                f * 100.0
+            );
         }
         for w in &self.warnings {
             s += &format!("warning:   {w}\n");
@@ -212,7 +230,10 @@ pub fn run(args: InspectArgs, _config: &Config) -> anyhow::Result<()> {
     let (clip, report) = read_clip(&args.file, &options)?;
     let inspection = inspect_clip(&clip, report.warnings);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&inspection).context("encoding JSON")?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&inspection).context("encoding JSON")?
+        );
     } else {
         print!("{}", inspection.text());
     }

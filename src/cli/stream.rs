@@ -100,7 +100,12 @@ pub fn effective_config(args: &StreamArgs, config: &Config) -> anyhow::Result<Co
         c.stream.status_interval_s = 0.0;
     }
     c.validate().map_err(|e| {
-        anyhow::anyhow!("{}: found {}, expected {} (from a flag or the config)", e.key, e.found, e.expected)
+        anyhow::anyhow!(
+            "{}: found {}, expected {} (from a flag or the config)",
+            e.key,
+            e.found,
+            e.expected
+        )
     })?;
     Ok(c)
 }
@@ -117,8 +122,17 @@ pub fn build_stage(config: &Config) -> anyhow::Result<Box<dyn Stage>> {
 }
 
 /// A writer for `--out`: a recording or a wide CSV, flushed every frame.
-pub fn output_writer(path: &Path, skeleton: &crate::skeleton::Skeleton, rate_hz: f64, source: &str) -> anyhow::Result<FrameWriter> {
-    use crate::formats::{FileKind, csv_export::CsvWriter, recording::{RecordingHeader, RecordingWriter}};
+pub fn output_writer(
+    path: &Path,
+    skeleton: &crate::skeleton::Skeleton,
+    rate_hz: f64,
+    source: &str,
+) -> anyhow::Result<FrameWriter> {
+    use crate::formats::{
+        FileKind,
+        csv_export::CsvWriter,
+        recording::{RecordingHeader, RecordingWriter},
+    };
     let kind = FileKind::of(path)?;
     Ok(match kind {
         FileKind::Recording => {
@@ -153,7 +167,12 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
     let stage = build_stage(&config)?;
     let sinks = sink::build_all(&config.sink)?;
     let output = match &args.out {
-        Some(p) => Some(output_writer(p, &skeleton, source.nominal_rate_hz(), &source.describe())?),
+        Some(p) => Some(output_writer(
+            p,
+            &skeleton,
+            source.nominal_rate_hz(),
+            &source.describe(),
+        )?),
         None => None,
     };
     let stop = Arc::new(AtomicBool::new(false));
@@ -170,8 +189,8 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
     for s in &sinks {
         tracing::info!("target: {}", s.label());
     }
-    let status_interval =
-        (config.stream.status_interval_s > 0.0).then(|| Duration::from_secs_f64(config.stream.status_interval_s));
+    let status_interval = (config.stream.status_interval_s > 0.0)
+        .then(|| Duration::from_secs_f64(config.stream.status_interval_s));
     let summary = pipeline::run(
         source,
         stage,

@@ -60,7 +60,8 @@ impl BodyFrame {
     pub fn from_hips(pelvis: DVec3, hip_left: DVec3, hip_right: DVec3) -> Option<BodyFrame> {
         let d = hip_right - hip_left;
         let horizontal = (d.x * d.x + d.z * d.z).sqrt();
-        if !(horizontal > 1e-6) {
+        // NaN fails this test too.
+        if horizontal.is_nan() || horizontal <= 1e-6 {
             return None;
         }
         // R_y(yaw) * (1, 0, 0) = (cos, 0, -sin) must point along the hip line.

@@ -70,9 +70,7 @@ impl Joint {
     /// True when the joint can be trusted as measured: tracked, confidence at least 0.5
     /// and a finite position.
     pub fn is_reliable(&self) -> bool {
-        self.state == TrackingState::Tracked
-            && self.confidence >= 0.5
-            && self.position.is_finite()
+        self.state == TrackingState::Tracked && self.confidence >= 0.5 && self.position.is_finite()
     }
 }
 

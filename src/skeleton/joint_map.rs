@@ -192,10 +192,8 @@ impl JointMap {
             };
             joints[i].kinect = Some(*k);
         }
-        Ok(
-            Skeleton::new(skeleton.kind(), skeleton.name(), joints)
-                .expect("a valid skeleton with a checked map stays valid"),
-        )
+        Ok(Skeleton::new(skeleton.kind(), skeleton.name(), joints)
+            .expect("a valid skeleton with a checked map stays valid"))
     }
 }
 
@@ -209,17 +207,30 @@ mod tests {
         assert_eq!(maps.len(), 2);
         for m in &maps {
             let has = |k| m.joints.iter().any(|(_, j)| *j == k);
-            assert!(has(KinectJoint::SpineBase) && has(KinectJoint::HipLeft) && has(KinectJoint::HipRight));
+            assert!(
+                has(KinectJoint::SpineBase)
+                    && has(KinectJoint::HipLeft)
+                    && has(KinectJoint::HipRight)
+            );
         }
         let cmu = JointMap::builtin_named("cmu").unwrap();
-        assert!(cmu.joints.iter().any(|(n, k)| n == "LThumb" && *k == KinectJoint::ThumbLeft));
+        assert!(
+            cmu.joints
+                .iter()
+                .any(|(n, k)| n == "LThumb" && *k == KinectJoint::ThumbLeft)
+        );
     }
 
     #[test]
     fn an_unknown_kinect_joint_names_file_line_and_the_valid_names() {
         let text = "name = \"x\"\n[joints]\nHips = \"SpineBase\"\nLeftElbow = \"Elbow_L\"\n";
-        let e = JointMap::parse(text, "maps/x.toml").unwrap_err().to_string();
-        assert!(e.starts_with("maps/x.toml:4: 'Elbow_L' is not a Kinect v2 joint"), "{e}");
+        let e = JointMap::parse(text, "maps/x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("maps/x.toml:4: 'Elbow_L' is not a Kinect v2 joint"),
+            "{e}"
+        );
         assert!(e.contains("ElbowLeft"), "{e}");
     }
 
@@ -229,8 +240,16 @@ mod tests {
         let e = m.apply(&Skeleton::kinect_v2()).unwrap_err().to_string();
         assert!(e.contains("does not have"), "{e}");
         assert!(e.contains("SpineBase"), "{e}");
-        assert!(JointMap::builtin_named("nope").unwrap_err().to_string().contains("bandai-namco"));
+        assert!(
+            JointMap::builtin_named("nope")
+                .unwrap_err()
+                .to_string()
+                .contains("bandai-namco")
+        );
         let dup = "name = \"x\"\n[joints]\nA = \"Head\"\nB = \"Head\"\n";
-        assert!(matches!(JointMap::parse(dup, "d.toml"), Err(JointMapError::DuplicateKinectJoint { line: 4, .. })));
+        assert!(matches!(
+            JointMap::parse(dup, "d.toml"),
+            Err(JointMapError::DuplicateKinectJoint { line: 4, .. })
+        ));
     }
 }

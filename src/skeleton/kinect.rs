@@ -4,7 +4,9 @@
 use super::BodyPart;
 
 /// One of the 25 Kinect v2 joints, numbered as the SDK's `JointType`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 #[repr(u8)]
 pub enum KinectJoint {
     SpineBase = 0,

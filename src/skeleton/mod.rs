@@ -329,7 +329,11 @@ mod tests {
             kinect: None,
         };
         assert!(matches!(
-            Skeleton::new(SkeletonKind::Other, "x", vec![j("a", None), j("b", Some(2)), j("c", Some(1))]),
+            Skeleton::new(
+                SkeletonKind::Other,
+                "x",
+                vec![j("a", None), j("b", Some(2)), j("c", Some(1))]
+            ),
             Err(SkeletonError::BadParent { .. })
         ));
         assert_eq!(
@@ -341,7 +345,11 @@ mod tests {
             }
         );
         assert!(matches!(
-            Skeleton::new(SkeletonKind::Other, "x", vec![j("a", None), j("a", Some(0))]),
+            Skeleton::new(
+                SkeletonKind::Other,
+                "x",
+                vec![j("a", None), j("a", Some(0))]
+            ),
             Err(SkeletonError::DuplicateName(_))
         ));
         assert_eq!(
