@@ -119,16 +119,14 @@ fn stylize_refuses_bad_input_with_clear_messages() {
         e.contains("'fear'") && e.contains("angry, childish") && e.contains("moodcast learn"),
         "{e}"
     );
-    // BVH out.
-    let o = run(&[
-        &"stylize",
-        &walk,
-        &"--emotion",
-        &"angry",
-        &"--out",
-        &dir.path().join("x.bvh"),
-    ]);
-    assert!(stderr(&o).contains("BVH output"), "{}", stderr(&o));
+    // BVH out goes through the retargeting writer and reads back at the right size.
+    let bvh = dir.path().join("x.bvh");
+    let o = run(&[&"stylize", &walk, &"--emotion", &"angry", &"--out", &bvh]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (back, _) = moodcast::formats::read_clip(&bvh, &Default::default()).unwrap();
+    let hips = back.skeleton.kinect_index(moodcast::skeleton::KinectJoint::SpineBase).unwrap();
+    let height = back.frames[0].bodies[0].joints[hips].position.y;
+    assert!((0.7..1.2).contains(&height), "hips {height} m above the floor");
     // Intensity out of range.
     let o = run(&[
         &"stylize",

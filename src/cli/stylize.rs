@@ -17,8 +17,8 @@ differences (learned from pairs of real clips), the pelvis height included; the 
 heading are kept, and bone lengths are restored from the input. The input's body-part class \
 (upper-body, lower-body, whole-body) picks the style's matching pairs (--class overrides). \
 Reads .bvh (with a joint map onto Kinect v2), .csv (Kinect v2) and .mcr; writes .mcr or .csv in \
-the input's own skeleton and joint names. BVH output is refused until the retargeting BVH \
-writer exists.
+the input's own skeleton and joint names, or .bvh (moodcast's CMU-named rig in centimetres, \
+rotations retargeted from the stylized positions; Blender imports it at scale 0.01).
 
 Shipped styles (learned from the Bandai Namco Research Motiondataset; CC BY-NC 4.0, credit \
 Bandai Namco Research Inc., non-commercial use only): active, angry, childish, chimpira, \
@@ -26,7 +26,8 @@ feminine, giant, happy, masculinity, musical, not-confident, old, proud, sad, ti
 other styles can be learned from your own clips with `moodcast learn`.
 
 Example:
-  moodcast stylize walk.bvh --emotion angry --intensity 1.2 --out walk-angry.mcr";
+  moodcast stylize walk.bvh --emotion angry --intensity 1.2 --out walk-angry.mcr
+  moodcast stylize fixtures/kinect-v2/Ges01_wavehand.csv --emotion sad --out wave-sad.bvh";
 
 /// Add an emotion (or any learned style) to a recorded clip.
 #[derive(Debug, clap::Args)]
@@ -53,7 +54,7 @@ pub struct Args {
     /// Do not scale the style by the performer's body size.
     #[arg(long)]
     pub no_body_scale: bool,
-    /// Output file: .mcr (recording) or .csv (wide export).
+    /// Output file: .mcr (recording), .csv (wide export) or .bvh (retargeted rig).
     #[arg(long, short = 'o', value_name = "OUT")]
     pub out: PathBuf,
     #[command(flatten)]
@@ -61,12 +62,8 @@ pub struct Args {
 }
 
 pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
-    if FileKind::of(&args.out)? == FileKind::Bvh {
-        anyhow::bail!(
-            "{}: BVH output needs the retargeting BVH writer (positions to rotations), which is not built yet; write .mcr (recording) or .csv (wide export)",
-            args.out.display()
-        );
-    }
+    // Checks the output's extension before any work.
+    FileKind::of(&args.out)?;
     let emotion = args
         .emotion
         .clone()

@@ -2,8 +2,9 @@
 //!
 //! What is written (Blender's, MotionBuilder's and most BVH readers' expectations):
 //! - the rig's 32-joint hierarchy with CMU-style names (`Hips`, `LHipJoint`,
-//!   `LeftUpLeg`, ..., `LThumb`; moodcast's reader maps it back through its `cmu` joint
-//!   map), an End Site after every leaf;
+//!   `LeftUpLeg`, ..., `LThumb`, plus `LThumbJoint`/`RThumbJoint`; moodcast's reader
+//!   recognises it by those and maps it back through `config/joint_maps/moodcast-bvh.toml`,
+//!   in centimetres), an End Site after every leaf;
 //! - `OFFSET`s from the performer's measured bone lengths (medians over the clip) laid
 //!   out in a T-pose, Y up, facing −Z (Blender's importer, forward −Z / up Y, turns that
 //!   into a character facing its front view);

@@ -60,6 +60,8 @@ struct JointMapFile {
     description: String,
     #[serde(default)]
     unit_m: Option<f64>,
+    #[serde(default)]
+    also_requires: Vec<String>,
     joints: BTreeMap<String, toml::Spanned<String>>,
 }
 
@@ -74,6 +76,9 @@ pub struct JointMap {
     pub unit_m: Option<f64>,
     /// (skeleton joint name, Kinect joint), sorted by joint name.
     pub joints: Vec<(String, KinectJoint)>,
+    /// Joints without a Kinect twin that a skeleton must also have for [`JointMap::detect`]
+    /// to pick this map (tells two rigs with the same mapped names apart).
+    pub also_requires: Vec<String>,
 }
 
 /// The maps shipped in `config/joint_maps/`, embedded at build time.
@@ -85,6 +90,10 @@ const BUILTIN: &[(&str, &str)] = &[
     (
         "config/joint_maps/cmu.toml",
         include_str!("../../config/joint_maps/cmu.toml"),
+    ),
+    (
+        "config/joint_maps/moodcast-bvh.toml",
+        include_str!("../../config/joint_maps/moodcast-bvh.toml"),
     ),
 ];
 
@@ -122,6 +131,7 @@ impl JointMap {
             description: file.description,
             unit_m: file.unit_m,
             joints,
+            also_requires: file.also_requires,
         })
     }
 
@@ -161,17 +171,19 @@ impl JointMap {
         }
     }
 
-    /// The shipped map whose joint names all occur in `skeleton`, preferring the one that
-    /// maps the most joints.
+    /// The shipped map whose joint names (and `also_requires` names) all occur in
+    /// `skeleton`, preferring the one that names the most joints.
     pub fn detect(skeleton: &Skeleton) -> Option<JointMap> {
         Self::builtin()
             .into_iter()
             .filter(|m| {
                 m.joints
                     .iter()
-                    .all(|(name, _)| skeleton.index_of(name).is_some())
+                    .map(|(name, _)| name)
+                    .chain(&m.also_requires)
+                    .all(|name| skeleton.index_of(name).is_some())
             })
-            .max_by_key(|m| m.joints.len())
+            .max_by_key(|m| m.joints.len() + m.also_requires.len())
     }
 
     /// A copy of `skeleton` whose joints carry this map's Kinect joints (joints the map
@@ -204,7 +216,7 @@ mod tests {
     #[test]
     fn shipped_maps_parse_and_cover_the_body_frame() {
         let maps = JointMap::builtin();
-        assert_eq!(maps.len(), 2);
+        assert_eq!(maps.len(), 3);
         for m in &maps {
             let has = |k| m.joints.iter().any(|(_, j)| *j == k);
             assert!(

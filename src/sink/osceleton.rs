@@ -1,0 +1,377 @@
+//! OSCeleton's schema (Sensebloom's OSCeleton, the OpenNI/NiTE skeleton-to-OSC proxy
+//! that Processing, Max, Pd and animata sketches read), so that moodcast drops into a rig
+//! built for it.
+//!
+//! | address | arguments | when |
+//! |---|---|---|
+//! | `/new_user` | `i user` | a body id appears |
+//! | `/new_skel` | `i user` | right after `/new_user` (moodcast has the skeleton at once) |
+//! | `/lost_user` | `i user` | a body id is gone |
+//! | `/joint` | `s name, i user, f x, f y, f z` (+ `f confidence` with `confidence = true`) | every joint with confidence ≥ `min_confidence` (OSCeleton: 0.5) |
+//!
+//! Joint names are OSCeleton's, from the Kinect v2 joints: `head` Head, `neck` Neck,
+//! `torso` SpineMid, `waist` SpineBase, `l_shoulder` ShoulderLeft, `l_elbow`, `l_wrist`,
+//! `l_hand` HandLeft, `l_fingertip` HandTipLeft, `l_hip`, `l_knee`, `l_ankle`, `l_foot`
+//! FootLeft, and the same with `r_` (the collars have no Kinect v2 joint). `l_` is the
+//! performer's left.
+//!
+//! Coordinates (`units`), computed as OSCeleton does from millimetres X, Y, Z in the
+//! sensor's axes (X to the sensor's left when `mirror = true`, OpenNI's mirror mode and
+//! OSCeleton's default; negated with `mirror = false`, OSCeleton's `-r`):
+//! - `normalised` (OSCeleton's default): `x = ox + mx·(1280 − X)/2560`,
+//!   `y = oy + my·(960 − Y)/1920`, `z = oz + mz·Z·7.8125/10000` (x, y about 0..1 with y
+//!   down like screen coordinates, z about 0..7.8);
+//! - `millimetres` (OSCeleton's `-xr` raw output): `x = ox + mx·X`, ...;
+//! - `metres`: `x = ox + mx·X/1000`, ....
+//!
+//! `multiply` and `offset` are OSCeleton's `-mx -my -mz` and `-ox -oy -oz` (OSCeleton
+//! applies them to normalised output only; here they apply to every unit).
+
+use super::osc::{Arg, Message, Packets};
+use super::{FrameView, SchemaEncoder, joint_position};
+use crate::config::KeyError;
+use crate::skeleton::{KinectJoint, Skeleton};
+use serde::{Deserialize, Serialize};
+
+/// `[sink.osceleton]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OsceletonOptions {
+    /// `normalised` (OSCeleton's default), `millimetres` (its `-xr` raw mode) or `metres`.
+    pub units: String,
+    /// OSCeleton's mirror mode (its default; `false` is its `-r`): X as the sensor's left.
+    pub mirror: bool,
+    /// Multipliers for x, y, z (OSCeleton's `-mx -my -mz`).
+    pub multiply: [f64; 3],
+    /// Offsets added to x, y, z (OSCeleton's `-ox -oy -oz`).
+    pub offset: [f64; 3],
+    /// Append the joint's confidence (0..1) as a fourth float.
+    pub confidence: bool,
+    /// Joints below this confidence are not sent (OSCeleton sends those with ≥ 0.5;
+    /// moodcast rates Kinect's inferred joints 0.3).
+    pub min_confidence: f32,
+    /// Send `/new_user`, `/new_skel` and `/lost_user`.
+    pub events: bool,
+}
+
+impl Default for OsceletonOptions {
+    fn default() -> OsceletonOptions {
+        OsceletonOptions {
+            units: "normalised".into(),
+            mirror: true,
+            multiply: [1.0; 3],
+            offset: [0.0; 3],
+            confidence: false,
+            min_confidence: 0.5,
+            events: true,
+        }
+    }
+}
+
+/// The coordinate conversions of [`OsceletonOptions::units`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Units {
+    Normalised,
+    Millimetres,
+    Metres,
+}
+
+impl OsceletonOptions {
+    fn units_kind(&self) -> Option<Units> {
+        Some(match self.units.as_str() {
+            "normalised" | "normalized" => Units::Normalised,
+            "millimetres" | "millimeters" | "mm" | "raw" => Units::Millimetres,
+            "metres" | "meters" | "m" => Units::Metres,
+            _ => return None,
+        })
+    }
+
+    pub(crate) fn validate(&self, prefix: &str) -> Result<(), KeyError> {
+        if self.units_kind().is_none() {
+            return Err(KeyError::new(
+                format!("{prefix}.units"),
+                format!("{:?}", self.units),
+                "normalised, millimetres or metres",
+            ));
+        }
+        for (name, v) in [("multiply", self.multiply), ("offset", self.offset)] {
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(KeyError::new(
+                    format!("{prefix}.{name}"),
+                    format!("{v:?}"),
+                    "three finite numbers [x, y, z]",
+                ));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.min_confidence) {
+            return Err(KeyError::new(
+                format!("{prefix}.min_confidence"),
+                self.min_confidence,
+                "a confidence 0..1",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// OSCeleton's joint names in its sending order, with the Kinect v2 joint of each.
+pub const JOINTS: [(&str, KinectJoint); 23] = [
+    ("head", KinectJoint::Head),
+    ("neck", KinectJoint::Neck),
+    ("l_shoulder", KinectJoint::ShoulderLeft),
+    ("l_elbow", KinectJoint::ElbowLeft),
+    ("l_wrist", KinectJoint::WristLeft),
+    ("l_hand", KinectJoint::HandLeft),
+    ("l_fingertip", KinectJoint::HandTipLeft),
+    ("r_shoulder", KinectJoint::ShoulderRight),
+    ("r_elbow", KinectJoint::ElbowRight),
+    ("r_wrist", KinectJoint::WristRight),
+    ("r_hand", KinectJoint::HandRight),
+    ("r_fingertip", KinectJoint::HandTipRight),
+    ("torso", KinectJoint::SpineMid),
+    ("waist", KinectJoint::SpineBase),
+    ("l_hip", KinectJoint::HipLeft),
+    ("l_knee", KinectJoint::KneeLeft),
+    ("l_ankle", KinectJoint::AnkleLeft),
+    ("l_foot", KinectJoint::FootLeft),
+    ("r_hip", KinectJoint::HipRight),
+    ("r_knee", KinectJoint::KneeRight),
+    ("r_ankle", KinectJoint::AnkleRight),
+    ("r_foot", KinectJoint::FootRight),
+    ("neck", KinectJoint::SpineShoulder),
+];
+
+/// Encoder of the OSCeleton schema.
+pub struct OsceletonEncoder {
+    options: OsceletonOptions,
+    units: Units,
+    joints: Vec<Message>,
+    /// Skeleton joint index of each entry of [`JOINTS`] (for the current skeleton).
+    index: [Option<usize>; 23],
+    skeleton_key: Option<(String, usize)>,
+    new_user: Message,
+    new_skel: Message,
+    lost_user: Message,
+}
+
+impl OsceletonEncoder {
+    /// The encoder for validated `options`.
+    pub fn new(options: &OsceletonOptions) -> OsceletonEncoder {
+        let msg = |a: &str, args: &[Arg<'_>]| Message::new(a, args).expect("fixed ASCII message");
+        let joints = JOINTS
+            .iter()
+            .map(|(name, _)| {
+                let mut args = vec![
+                    Arg::Str(name),
+                    Arg::Int(0),
+                    Arg::Float(0.0),
+                    Arg::Float(0.0),
+                    Arg::Float(0.0),
+                ];
+                if options.confidence {
+                    args.push(Arg::Float(0.0));
+                }
+                msg("/joint", &args)
+            })
+            .collect();
+        OsceletonEncoder {
+            units: options.units_kind().unwrap_or(Units::Normalised),
+            options: options.clone(),
+            joints,
+            index: [None; 23],
+            skeleton_key: None,
+            new_user: msg("/new_user", &[Arg::Int(0)]),
+            new_skel: msg("/new_skel", &[Arg::Int(0)]),
+            lost_user: msg("/lost_user", &[Arg::Int(0)]),
+        }
+    }
+
+    fn prepare(&mut self, skeleton: &Skeleton) {
+        let same = self
+            .skeleton_key
+            .as_ref()
+            .is_some_and(|(n, l)| n == skeleton.name() && *l == skeleton.len());
+        if !same {
+            for (slot, (_, k)) in self.index.iter_mut().zip(JOINTS.iter()) {
+                *slot = skeleton.kinect_index(*k);
+            }
+            // The last entry is a fallback "neck" for skeletons without Kinect's Neck
+            // (SpineShoulder is at the same place as OpenNI's neck).
+            if self.index[1].is_some() {
+                self.index[22] = None;
+            }
+            self.skeleton_key = Some((skeleton.name().to_string(), skeleton.len()));
+        }
+    }
+
+    /// OSCeleton's coordinates of a position in metres (sensor axes).
+    fn convert(&self, p: glam::DVec3) -> [f32; 3] {
+        let (mut x, y, z) = (p.x * 1000.0, p.y * 1000.0, p.z * 1000.0);
+        if !self.options.mirror {
+            x = -x;
+        }
+        let raw = match self.units {
+            Units::Normalised => [
+                (1280.0 - x) / 2560.0,
+                (960.0 - y) / 1920.0,
+                z * 7.8125 / 10000.0,
+            ],
+            Units::Millimetres => [x, y, z],
+            Units::Metres => [x / 1000.0, y / 1000.0, z / 1000.0],
+        };
+        let (m, o) = (self.options.multiply, self.options.offset);
+        [
+            (o[0] + m[0] * raw[0]) as f32,
+            (o[1] + m[1] * raw[1]) as f32,
+            (o[2] + m[2] * raw[2]) as f32,
+        ]
+    }
+}
+
+impl SchemaEncoder for OsceletonEncoder {
+    fn encode(&mut self, view: &FrameView<'_>, out: &mut Packets) {
+        self.prepare(view.skeleton);
+        if self.options.events {
+            for &id in view.appeared {
+                self.new_user.set_i32(0, id as i32);
+                out.push(&self.new_user);
+                self.new_skel.set_i32(0, id as i32);
+                out.push(&self.new_skel);
+            }
+            for &id in view.lost {
+                self.lost_user.set_i32(0, id as i32);
+                out.push(&self.lost_user);
+            }
+        }
+        for &b in view.bodies {
+            let body = &view.frame.bodies[b];
+            for k in 0..JOINTS.len() {
+                let Some(j) = self.index[k] else { continue };
+                let Some(p) = joint_position(view, b, j) else {
+                    continue;
+                };
+                let confidence = body.joints[j].confidence;
+                if confidence < self.options.min_confidence {
+                    continue;
+                }
+                let xyz = self.convert(p);
+                let msg = &mut self.joints[k];
+                msg.set_i32(1, body.id as i32);
+                msg.set_f32s(2, &xyz);
+                msg.set_f32(5, confidence.clamp(0.0, 1.0));
+                out.push(msg);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{FrameEncoder, SinkConfig};
+    use super::*;
+    use crate::skeleton::{Body, Frame, Joint, TrackingState};
+    use glam::DVec3;
+    use rosc::{OscPacket, OscType};
+
+    fn decode_all(p: &crate::sink::osc::Packets) -> Vec<rosc::OscMessage> {
+        let mut v = Vec::new();
+        for d in p.iter() {
+            if let OscPacket::Bundle(b) = rosc::decoder::decode_udp(d).unwrap().1 {
+                for c in b.content {
+                    if let OscPacket::Message(m) = c {
+                        v.push(m);
+                    }
+                }
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn normalised_coordinates_follow_osceleton_and_low_confidence_is_dropped() {
+        let sk = Skeleton::kinect_v2();
+        let mut joints = vec![Joint::tracked(DVec3::new(0.0, 0.0, 2.0)); 25];
+        joints[KinectJoint::Head.index()].position = DVec3::new(0.64, 0.48, 1.28);
+        joints[KinectJoint::HandLeft.index()].state = TrackingState::Inferred;
+        joints[KinectJoint::HandLeft.index()].confidence = 0.3;
+        let frame = Frame {
+            bodies: vec![Body { id: 2, joints }],
+            ..Frame::default()
+        };
+        let mut enc = FrameEncoder::new(&SinkConfig {
+            schema: "osceleton".into(),
+            ..SinkConfig::default()
+        })
+        .unwrap();
+        let msgs = decode_all(enc.encode(&frame, &sk).unwrap());
+        assert_eq!(msgs[0].addr, "/new_user");
+        assert_eq!(msgs[1].addr, "/new_skel");
+        let head = msgs
+            .iter()
+            .find(|m| m.args.first() == Some(&OscType::String("head".into())))
+            .unwrap();
+        // (1280 - 640) / 2560 = 0.25, (960 - 480) / 1920 = 0.25, 1280 * 7.8125 / 10000 = 1.0
+        assert_eq!(
+            head.args,
+            vec![
+                OscType::String("head".into()),
+                OscType::Int(2),
+                OscType::Float(0.25),
+                OscType::Float(0.25),
+                OscType::Float(1.0)
+            ]
+        );
+        assert!(
+            msgs.iter()
+                .all(|m| m.args.first() != Some(&OscType::String("l_hand".into())))
+        );
+        // Kinect has Neck, so SpineShoulder does not stand in for it.
+        assert_eq!(
+            msgs.iter()
+                .filter(|m| m.args.first() == Some(&OscType::String("neck".into())))
+                .count(),
+            1
+        );
+        assert_eq!(msgs.iter().filter(|m| m.addr == "/joint").count(), 21);
+    }
+
+    #[test]
+    fn metres_mirror_multipliers_and_confidence() {
+        let o = OsceletonOptions {
+            units: "metres".into(),
+            mirror: false,
+            multiply: [2.0, 1.0, 1.0],
+            offset: [0.0, 0.5, 0.0],
+            confidence: true,
+            ..OsceletonOptions::default()
+        };
+        let e = OsceletonEncoder::new(&o);
+        assert_eq!(e.convert(DVec3::new(0.25, 1.0, 2.0)), [-0.5, 1.5, 2.0]);
+        assert_eq!(
+            e.joints[0].as_bytes().len(),
+            Message::new(
+                "/joint",
+                &[
+                    Arg::Str("head"),
+                    Arg::Int(0),
+                    Arg::Float(0.0),
+                    Arg::Float(0.0),
+                    Arg::Float(0.0),
+                    Arg::Float(0.0)
+                ]
+            )
+            .unwrap()
+            .len()
+        );
+        let bad = OsceletonOptions {
+            units: "inches".into(),
+            ..OsceletonOptions::default()
+        };
+        assert!(
+            bad.validate("sink[0].osceleton")
+                .unwrap_err()
+                .key
+                .ends_with("osceleton.units")
+        );
+    }
+}

@@ -1,0 +1,366 @@
+//! A VMC protocol Performer (Virtual Motion Capture Protocol, Performer → Marionette,
+//! receivers usually on port 39539): VSeeFace, Warudo, VNyan, Blender's VMC4B, Unity's
+//! EVMC4U and Unreal's VMC4UE animate a VRM or humanoid avatar from it.
+//!
+//! Every sent frame, in one bundle (split over two datagrams: a full frame is about
+//! 2 KB), in the order VirtualMotionCapture sends them:
+//!
+//! | address | arguments | meaning |
+//! |---|---|---|
+//! | `/VMC/Ext/OK` | `i 1` | a model is loaded (the bones below are valid) |
+//! | `/VMC/Ext/T` | `f time` | seconds since the session start |
+//! | `/VMC/Ext/Root/Pos` | `s "root", f px py pz, f qx qy qz qw` | the avatar root: the performer's floor position relative to where the body was first seen (`root_motion`), no rotation |
+//! | `/VMC/Ext/Bone/Pos` | `s bone, f px py pz, f qx qy qz qw` | for each of the 22 Unity HumanBodyBones below: local position (the performer's rest offset from the parent bone; Hips: height above the floor) and local rotation relative to the T-pose |
+//! | `/VMC/Ext/Blend/Val` | `s name, f value` | `Joy`, `Angry`, `Sorrow`: the one matching the emotion (happy, angry, sad) at the current intensity (clamped to 0..1), the others 0 |
+//! | `/VMC/Ext/Blend/Apply` | | apply the blendshapes |
+//!
+//! Bones: Hips, Spine, Chest, UpperChest, Neck, Head, Left/RightShoulder,
+//! Left/RightUpperArm, Left/RightLowerArm, Left/RightHand, Left/RightUpperLeg,
+//! Left/RightLowerLeg, Left/RightFoot, Left/RightToes. The rotations come from
+//! [`crate::post::retarget`]: local rotations of a T-pose rig whose rest orientations
+//! are all the identity, as in VRM's normalised humanoid, which is what VMC receivers
+//! apply to. Space: Unity's, left-handed, Y up, metres: `(x, y, −z)` from moodcast's
+//! world, quaternions `(−x, −y, z, w)`; a performer facing the sensor faces +Z.
+//!
+//! While a body is new, its rest pose (bone lengths, neutral girdle and foot directions,
+//! floor) is measured over its first [`CALIBRATION_FRAMES`] frames and refined every
+//! frame; after that it is frozen. With no body in view only `OK`, `T` and the
+//! blendshapes are sent.
+
+use super::osc::{Arg, Message, Packets};
+use super::{Coordinates, FrameView, SchemaEncoder};
+use crate::config::KeyError;
+use crate::post::retarget::{BodyRetargeter, RIG_JOINT_COUNT, RestPose, RigJoint};
+use glam::{DQuat, DVec3};
+use serde::{Deserialize, Serialize};
+
+/// Frames over which a new body's rest pose is measured (2 s of Kinect v2).
+pub const CALIBRATION_FRAMES: usize = 60;
+
+/// `[sink.vmc]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VmcOptions {
+    /// Move the avatar root with the performer (relative to where the body was first
+    /// seen); `false` keeps it at the origin.
+    pub root_motion: bool,
+    /// Multiplier on every position sent (to fit an avatar smaller or larger than the
+    /// performer).
+    pub scale: f64,
+    /// Send the emotion as `Joy` / `Angry` / `Sorrow` face blendshapes.
+    pub blendshapes: bool,
+}
+
+impl Default for VmcOptions {
+    fn default() -> VmcOptions {
+        VmcOptions {
+            root_motion: true,
+            scale: 1.0,
+            blendshapes: true,
+        }
+    }
+}
+
+impl VmcOptions {
+    pub(crate) fn validate(&self, prefix: &str) -> Result<(), KeyError> {
+        if !(self.scale.is_finite() && self.scale > 0.0) {
+            return Err(KeyError::new(
+                format!("{prefix}.scale"),
+                self.scale,
+                "a multiplier > 0",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The Unity HumanBodyBones sent, each with the rig joint whose rotation it takes and
+/// its Unity parent (index into this table).
+pub const BONES: [(&str, &str, Option<usize>); 22] = [
+    ("Hips", "Hips", None),
+    ("Spine", "Spine", Some(0)),
+    ("Chest", "Spine1", Some(1)),
+    ("UpperChest", "Spine1", Some(2)),
+    ("Neck", "Neck", Some(3)),
+    ("Head", "Neck1", Some(4)),
+    ("LeftShoulder", "LeftShoulder", Some(3)),
+    ("LeftUpperArm", "LeftArm", Some(6)),
+    ("LeftLowerArm", "LeftForeArm", Some(7)),
+    ("LeftHand", "LeftHand", Some(8)),
+    ("RightShoulder", "RightShoulder", Some(3)),
+    ("RightUpperArm", "RightArm", Some(10)),
+    ("RightLowerArm", "RightForeArm", Some(11)),
+    ("RightHand", "RightHand", Some(12)),
+    ("LeftUpperLeg", "LeftUpLeg", Some(0)),
+    ("LeftLowerLeg", "LeftLeg", Some(14)),
+    ("LeftFoot", "LeftFoot", Some(15)),
+    ("LeftToes", "LeftToeBase", Some(16)),
+    ("RightUpperLeg", "RightUpLeg", Some(0)),
+    ("RightLowerLeg", "RightLeg", Some(18)),
+    ("RightFoot", "RightFoot", Some(19)),
+    ("RightToes", "RightToeBase", Some(20)),
+];
+
+/// The face blendshape for an emotion name (VRM 0.x presets), if any.
+pub fn blendshape_of(emotion: &str) -> Option<&'static str> {
+    const NAMES: [(&str, &str); 7] = [
+        ("happy", "Joy"),
+        ("joy", "Joy"),
+        ("joyful", "Joy"),
+        ("angry", "Angry"),
+        ("anger", "Angry"),
+        ("sad", "Sorrow"),
+        ("sorrow", "Sorrow"),
+    ];
+    NAMES
+        .iter()
+        .find(|(name, _)| name.eq_ignore_ascii_case(emotion))
+        .map(|(_, shape)| *shape)
+}
+
+/// The blendshapes sent, in order.
+const BLENDSHAPES: [&str; 3] = ["Joy", "Angry", "Sorrow"];
+
+/// Unity-space local transforms of the [`BONES`] for one pose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VmcBones {
+    /// Local position of each bone (metres, Unity axes, before `scale`).
+    pub positions: [DVec3; 22],
+    /// Local rotation of each bone relative to the T-pose (Unity axes).
+    pub rotations: [DQuat; 22],
+}
+
+/// The rig joint index of each bone.
+fn rig_index() -> [usize; 22] {
+    let mut out = [0; 22];
+    for (slot, (_, rig, _)) in out.iter_mut().zip(BONES.iter()) {
+        *slot = RigJoint::from_name(rig).map_or(0, |j| j.0);
+    }
+    out
+}
+
+/// Unity-space local bone transforms from rig global rotations and a rest pose. The
+/// Hips position is `hips_position` (already in Unity axes).
+pub fn bones_of(
+    global: &[DQuat; RIG_JOINT_COUNT],
+    rest: &RestPose,
+    hips_position: DVec3,
+) -> VmcBones {
+    let rig = rig_index();
+    let rest_positions = rest.positions();
+    let unity = Coordinates::Unity;
+    let mut out = VmcBones {
+        positions: [DVec3::ZERO; 22],
+        rotations: [DQuat::IDENTITY; 22],
+    };
+    for (b, (_, _, parent)) in BONES.iter().enumerate() {
+        let g = unity.apply_rotation(global[rig[b]]);
+        match parent {
+            None => {
+                out.positions[b] = hips_position;
+                out.rotations[b] = g;
+            }
+            Some(p) => {
+                let pg = unity.apply_rotation(global[rig[*p]]);
+                out.rotations[b] = (pg.inverse() * g).normalize();
+                out.positions[b] = unity.apply(rest_positions[rig[b]] - rest_positions[rig[*p]]);
+            }
+        }
+    }
+    out
+}
+
+/// Encoder of the VMC schema (one body).
+pub struct VmcEncoder {
+    options: VmcOptions,
+    ok: Message,
+    time: Message,
+    root: Message,
+    bones: Vec<Message>,
+    blend: Vec<Message>,
+    apply: Message,
+    retarget: BodyRetargeter,
+    origin: Option<(u32, DVec3)>,
+}
+
+impl VmcEncoder {
+    /// The encoder for validated `options`.
+    pub fn new(options: &VmcOptions) -> VmcEncoder {
+        let msg = |a: &str, args: &[Arg<'_>]| Message::new(a, args).expect("fixed ASCII message");
+        fn pose(name: &str) -> [Arg<'_>; 8] {
+            let z = Arg::Float(0.0);
+            [Arg::Str(name), z, z, z, z, z, z, Arg::Float(1.0)]
+        }
+        VmcEncoder {
+            options: options.clone(),
+            ok: msg("/VMC/Ext/OK", &[Arg::Int(1)]),
+            time: msg("/VMC/Ext/T", &[Arg::Float(0.0)]),
+            root: msg("/VMC/Ext/Root/Pos", &pose("root")),
+            bones: BONES
+                .iter()
+                .map(|(name, _, _)| msg("/VMC/Ext/Bone/Pos", &pose(name)))
+                .collect(),
+            blend: BLENDSHAPES
+                .iter()
+                .map(|name| msg("/VMC/Ext/Blend/Val", &[Arg::Str(name), Arg::Float(0.0)]))
+                .collect(),
+            apply: msg("/VMC/Ext/Blend/Apply", &[]),
+            retarget: BodyRetargeter::new(CALIBRATION_FRAMES),
+            origin: None,
+        }
+    }
+
+    /// The retargeter following the body (its rest pose and last pose).
+    pub fn retargeter(&self) -> &BodyRetargeter {
+        &self.retarget
+    }
+}
+
+fn set_pose(msg: &mut Message, p: DVec3, q: DQuat) {
+    msg.set_f32s(
+        1,
+        &[
+            p.x as f32, p.y as f32, p.z as f32, q.x as f32, q.y as f32, q.z as f32, q.w as f32,
+        ],
+    );
+}
+
+impl SchemaEncoder for VmcEncoder {
+    fn encode(&mut self, view: &FrameView<'_>, out: &mut Packets) {
+        out.push(&self.ok);
+        self.time.set_f32(0, view.frame.time_s() as f32);
+        out.push(&self.time);
+        if let Some(&b) = view.bodies.first() {
+            let body = &view.frame.bodies[b];
+            let pose = *self.retarget.update(view.skeleton, body);
+            let rest = self.retarget.rest().clone();
+            let scale = self.options.scale;
+            let origin = match self.origin {
+                Some((id, o)) if id == body.id => o,
+                _ => {
+                    self.origin = Some((body.id, pose.root));
+                    pose.root
+                }
+            };
+            let floor = rest.floor_y.unwrap_or_else(|| {
+                // No foot seen: stand the pelvis at its rest height above the soles.
+                let p = rest.positions();
+                pose.root.y + p.iter().map(|q| q.y).fold(0.0, f64::min)
+            });
+            let root = if self.options.root_motion {
+                Coordinates::Unity.apply(DVec3::new(
+                    pose.root.x - origin.x,
+                    0.0,
+                    pose.root.z - origin.z,
+                ))
+            } else {
+                DVec3::ZERO
+            };
+            set_pose(&mut self.root, root * scale, DQuat::IDENTITY);
+            out.push(&self.root);
+            let hips = DVec3::new(0.0, pose.root.y - floor, 0.0);
+            let bones = bones_of(&pose.global, &rest, hips);
+            for (k, msg) in self.bones.iter_mut().enumerate() {
+                set_pose(msg, bones.positions[k] * scale, bones.rotations[k]);
+                out.push(msg);
+            }
+        }
+        if self.options.blendshapes {
+            let style = &view.frame.style;
+            let active = style.emotion.as_deref().and_then(blendshape_of);
+            let value = if style.intensity.is_finite() {
+                style.intensity.clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            for (name, msg) in BLENDSHAPES.iter().zip(self.blend.iter_mut()) {
+                msg.set_f32(1, if active == Some(*name) { value } else { 0.0 });
+                out.push(msg);
+            }
+            out.push(&self.apply);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::post::retarget::{KinectPositions, RestEstimator, solve};
+    use crate::skeleton::KinectJoint as K;
+
+    /// A hand-made pose: standing facing the sensor, left arm straight forward, right
+    /// arm straight up.
+    fn hand_made() -> KinectPositions {
+        let mut p = [None; 25];
+        let mut set = |k: K, x: f64, y: f64, z: f64| p[k.index()] = Some(DVec3::new(x, y, z));
+        set(K::SpineBase, 0.0, 0.0, 2.0);
+        set(K::SpineMid, 0.0, 0.3, 2.0);
+        set(K::SpineShoulder, 0.0, 0.5, 2.0);
+        set(K::Neck, 0.0, 0.58, 2.0);
+        set(K::Head, 0.0, 0.72, 2.0);
+        set(K::ShoulderLeft, -0.18, 0.5, 2.0);
+        set(K::ElbowLeft, -0.18, 0.5, 1.73);
+        set(K::WristLeft, -0.18, 0.5, 1.48);
+        set(K::ShoulderRight, 0.18, 0.5, 2.0);
+        set(K::ElbowRight, 0.18, 0.77, 2.0);
+        set(K::WristRight, 0.18, 1.02, 2.0);
+        set(K::HipLeft, -0.08, 0.0, 2.0);
+        set(K::KneeLeft, -0.08, -0.42, 2.0);
+        set(K::AnkleLeft, -0.08, -0.82, 2.0);
+        set(K::FootLeft, -0.08, -0.86, 1.9);
+        set(K::HipRight, 0.08, 0.0, 2.0);
+        set(K::KneeRight, 0.08, -0.42, 2.0);
+        set(K::AnkleRight, 0.08, -0.82, 2.0);
+        set(K::FootRight, 0.08, -0.86, 1.9);
+        KinectPositions::from_array(p)
+    }
+
+    #[test]
+    fn unity_space_conversion_on_a_hand_made_pose() {
+        let p = hand_made();
+        let mut est = RestEstimator::new(1);
+        est.add(&p);
+        let rest = est.estimate();
+        let pose = solve(&p, &rest);
+        let bones = bones_of(&pose.global, &rest, DVec3::ZERO);
+        // Unity global rotation of a bone: product of locals from the Hips.
+        let global = |b: usize| {
+            let mut chain = vec![b];
+            while let Some(p) = BONES[*chain.last().unwrap()].2 {
+                chain.push(p);
+            }
+            chain
+                .iter()
+                .rev()
+                .fold(DQuat::IDENTITY, |acc, &i| acc * bones.rotations[i])
+        };
+        let idx = |name: &str| BONES.iter().position(|b| b.0 == name).unwrap();
+        // In Unity's T-pose the left upper arm points along -X, the right along +X.
+        // Left arm forward: the performer faces the sensor, which is Unity's +Z.
+        let left = global(idx("LeftUpperArm")) * DVec3::NEG_X;
+        assert!((left - DVec3::Z).length() < 1e-6, "{left}");
+        let right = global(idx("RightUpperArm")) * DVec3::X;
+        assert!((right - DVec3::Y).length() < 1e-6, "{right}");
+        // Unity is left-handed: rotating +X to +Y about +Z is a rotation of -90° in
+        // right-handed terms; the quaternion the receiver gets must do exactly that to
+        // Unity vectors with Unity's (Hamilton) quaternion product.
+        let q = global(idx("RightUpperArm"));
+        assert!((q * DVec3::X - DVec3::Y).length() < 1e-6);
+        // Legs straight down: thighs at rest; feet at their measured neutral.
+        assert!(global(idx("LeftUpperLeg")).angle_between(DQuat::IDENTITY) < 1e-6);
+        assert!(bones.rotations[idx("LeftFoot")].angle_between(DQuat::IDENTITY) < 1e-6);
+        // Positions: the left upper arm sits at -X of the left shoulder bone's origin.
+        let la = bones.positions[idx("LeftUpperArm")];
+        assert!((la - DVec3::new(-0.18, 0.0, 0.0)).length() < 1e-9, "{la}");
+        // The head is above the neck base: +Y.
+        assert!(bones.positions[idx("Head")].y > 0.07);
+    }
+
+    #[test]
+    fn emotions_map_to_vrm_blendshapes() {
+        assert_eq!(blendshape_of("happy"), Some("Joy"));
+        assert_eq!(blendshape_of("Angry"), Some("Angry"));
+        assert_eq!(blendshape_of("sad"), Some("Sorrow"));
+        assert_eq!(blendshape_of("proud"), None);
+    }
+}
