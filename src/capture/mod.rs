@@ -4,6 +4,14 @@
 //!
 //! - [`replay`]: plays any motion file at a speed factor, optionally looped and trimmed.
 
+pub mod kinect;
+#[cfg(feature = "kinect")]
+pub mod nite;
+#[cfg(feature = "kinect")]
+pub mod nite_abi;
+#[cfg(feature = "kinect")]
+pub mod openni;
+pub mod osc_in;
 pub mod replay;
 
 use crate::skeleton::{Frame, Skeleton};
@@ -39,6 +47,31 @@ pub trait Source: Send {
     /// Blocks until the next frame is due and returns it; `Ok(None)` at the end of input.
     /// Must return within about 100 ms once `stop` is set (then `Ok(None)`).
     fn next_frame(&mut self, stop: &AtomicBool) -> Result<Option<Frame>, CaptureError>;
+
+    /// Like [`Source::next_frame`], but fills `frame` in place (reusing its buffers) and
+    /// returns `Ok(false)` at the end of input. The pipeline calls this with recycled
+    /// frames; sources that can fill without allocating override it.
+    fn next_frame_into(
+        &mut self,
+        stop: &AtomicBool,
+        frame: &mut Frame,
+    ) -> Result<bool, CaptureError> {
+        match self.next_frame(stop)? {
+            Some(f) => {
+                *frame = f;
+                Ok(true)
+            }
+            None => Ok(false),
+        }
+    }
+
+    /// True for sources that produce frames in real time whether or not anyone keeps up
+    /// (Kinect, OSC in, paced replay): the pipeline then drops the oldest frame when a
+    /// queue is full. False for files replayed as fast as possible, where the pipeline
+    /// applies backpressure instead so that no frame is lost.
+    fn is_live(&self) -> bool {
+        true
+    }
 }
 
 use crate::config::KeyError;
@@ -70,8 +103,54 @@ impl Default for CaptureConfig {
 impl CaptureConfig {
     pub(crate) fn validate(&self) -> Result<(), KeyError> {
         if self.osc_bind.parse::<std::net::IpAddr>().is_err() {
-            return Err(KeyError::new("capture.osc_bind", format!("{:?}", self.osc_bind), "an IP address such as 127.0.0.1"));
+            return Err(KeyError::new(
+                "capture.osc_bind",
+                format!("{:?}", self.osc_bind),
+                "an IP address such as 127.0.0.1",
+            ));
         }
         Ok(())
     }
+}
+
+/// Opens a live source: `kinect` (OpenNI2 + NiTE2) or `osc:PORT` (another tracker's OSC
+/// output). `None` when `spec` names neither.
+pub fn open_live_source(
+    spec: &str,
+    capture: &CaptureConfig,
+) -> Option<Result<Box<dyn Source>, CaptureError>> {
+    let spec = spec.trim();
+    if spec == "kinect" {
+        return Some(kinect::KinectSource::open(capture).map(|s| Box::new(s) as Box<dyn Source>));
+    }
+    let port = spec.strip_prefix("osc:")?;
+    Some(
+        port.parse::<u16>()
+            .map_err(|_| {
+                CaptureError::Config(format!(
+                    "osc:{port}: expected a UDP port number (1..65535), e.g. osc:7110"
+                ))
+            })
+            .and_then(|port| osc_in::OscSource::bind(port, capture))
+            .map(|s| Box::new(s) as Box<dyn Source>),
+    )
+}
+
+/// Opens the source named by `spec`: `kinect`, `osc:PORT`, or a motion file path
+/// (replayed with `replay`).
+pub fn open_source(
+    spec: &str,
+    replay: replay::ReplayOptions,
+    read: &crate::formats::ReadOptions,
+    capture: &CaptureConfig,
+) -> Result<Box<dyn Source>, CaptureError> {
+    if let Some(live) = open_live_source(spec, capture) {
+        return live;
+    }
+    let path = crate::config::resolve_data_path(spec.trim());
+    let (clip, report) = crate::formats::read_clip(&path, read)?;
+    for w in &report.warnings {
+        tracing::warn!("{w}");
+    }
+    Ok(Box::new(replay::ReplaySource::new(clip, replay)?))
 }

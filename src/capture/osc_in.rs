@@ -1,0 +1,891 @@
+//! The `osc:PORT` source: skeletons from other trackers' OSC output, so that a Kinect
+//! for Windows SDK, Nuitrack or OpenNI1 setup elsewhere can feed moodcast.
+//!
+//! Understood (UDP, bound to `capture.osc_bind`, 127.0.0.1 unless configured):
+//! - OSCeleton: `/joint s name, i user, f x, f y, f z [, f confidence]`, and `/new_user i`,
+//!   `/new_skel i`, `/lost_user i`. Names are OSCeleton's (`head`, `neck`, `torso`,
+//!   `l_shoulder`, `r_hand`, `l_foot`, ... plus OpenNI1's `waist`, `l_wrist`,
+//!   `l_fingertip`, `l_ankle`). Coordinates are OSCeleton's normalised ones
+//!   (x = (1280 − X)/2560, y = (960 − Y)/1920, z = Z·7.8125/10000 with X, Y, Z in mm) or,
+//!   from `-r`/`-xr` (raw) builds, millimetres; a message with |z| > 20 is taken as
+//!   millimetres (a normalised z never exceeds 7.8125 × 10 m). Without a confidence
+//!   argument a joint has confidence 1 (OSCeleton only sends joints with confidence ≥ 0.5).
+//! - KinectV2-OSC: `/bodies/{trackingId}/joints/{JointType} f x, f y, f z [, s state]`
+//!   (Kinect v2 camera space, metres; state `Tracked`, `Inferred` or `NotTracked`).
+//!   `/bodies/{id}/hands/...` is accepted and ignored.
+//!
+//! Every frame is in the Kinect v2 skeleton. OSCeleton's joints map as NiTE's do
+//! ([`crate::skeleton::NiteJoint::kinect`]); joints a sender did not send are filled in
+//! so that every position is finite: SpineBase as the midpoint of the hips (`Inferred`),
+//! any other joint at its nearest received ancestor (`NotTracked`, confidence 0).
+//! KinectV2-OSC tracking ids (64-bit) are folded to 32-bit body ids.
+//!
+//! Grouping messages into frames (senders send one message per joint, OSCeleton one
+//! bundle per user per frame): the frame being assembled is closed
+//! 1. when a joint arrives that it already has (the sender has started its next frame),
+//! 2. when, after a datagram, it holds every (body, joint) the previous frame held (the
+//!    usual case: no added latency), or
+//! 3. after [`QUIET`] without a joint message (a body appeared, or left, or the sender
+//!    stopped).
+//!
+//! The frame time is when its first message arrived (µs since the source was bound).
+//! Packets that do not decode, and known messages with the wrong arguments or non-finite
+//! numbers, are dropped and counted ([`OscStats::malformed`]); unknown addresses are
+//! counted as ignored. Nothing a sender does can make the source fail.
+
+use super::{CaptureConfig, CaptureError, Source};
+use crate::skeleton::{
+    Body, Frame, Joint, KINECT_JOINT_COUNT, KinectJoint, Skeleton, TrackingState,
+};
+use glam::DVec3;
+use rosc::{OscMessage, OscPacket, OscType};
+use std::collections::VecDeque;
+use std::io::ErrorKind;
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// A frame being assembled is closed after this long without a joint message.
+pub const QUIET: Duration = Duration::from_millis(10);
+
+/// How long one socket wait lasts when nothing is pending (the stop flag is checked in
+/// between).
+const POLL: Duration = Duration::from_millis(50);
+
+/// At most this many bodies per frame (more are dropped and counted as malformed).
+pub const MAX_BODIES: usize = 16;
+
+/// Completed frames waiting to be taken; the oldest is dropped (and counted) beyond this.
+const READY_FRAMES: usize = 8;
+
+/// Counters of the OSC source.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct OscStats {
+    /// UDP datagrams received.
+    pub datagrams: u64,
+    /// OSC messages decoded (inside bundles too).
+    pub messages: u64,
+    /// Joint messages used.
+    pub joints: u64,
+    /// Frames returned.
+    pub frames: u64,
+    /// Datagrams that did not decode and messages with wrong arguments: dropped.
+    pub malformed: u64,
+    /// Messages with an address this source does not use, or an unknown joint name.
+    pub ignored: u64,
+    /// Completed frames dropped because nobody took them in time.
+    pub dropped_frames: u64,
+    /// Socket errors other than time-outs.
+    pub socket_errors: u64,
+}
+
+/// A user event announced by an OSCeleton-style sender.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OscEvent {
+    /// `/new_user i`
+    NewUser(u32),
+    /// `/new_skel i`
+    NewSkeleton(u32),
+    /// `/lost_user i`
+    LostUser(u32),
+}
+
+/// At most this many events wait; older ones are dropped.
+const EVENT_QUEUE: usize = 256;
+
+/// One body of the frame being assembled.
+#[derive(Debug, Clone)]
+struct PendingBody {
+    id: u32,
+    joints: [Joint; KINECT_JOINT_COUNT],
+    /// Bit `i`: joint `i` has arrived.
+    received: u32,
+}
+
+/// The `osc:PORT` source.
+pub struct OscSource {
+    socket: UdpSocket,
+    local: SocketAddr,
+    skeleton: Arc<Skeleton>,
+    started: Instant,
+    buf: Vec<u8>,
+    pending: Vec<PendingBody>,
+    pending_len: usize,
+    pending_started: Option<Instant>,
+    last_joint_at: Option<Instant>,
+    /// (body, received mask) of the last closed frame.
+    expected: Vec<(u32, u32)>,
+    ready: VecDeque<Frame>,
+    spare: Vec<Frame>,
+    seq: u64,
+    stats: OscStats,
+    events: VecDeque<OscEvent>,
+}
+
+impl std::fmt::Debug for OscSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("OscSource")
+            .field("local", &self.local)
+            .field("stats", &self.stats)
+            .finish()
+    }
+}
+
+impl OscSource {
+    /// Listens on `capture.osc_bind`:`port` (port 0: any free port, see
+    /// [`OscSource::local_addr`]).
+    pub fn bind(port: u16, config: &CaptureConfig) -> Result<OscSource, CaptureError> {
+        let ip: std::net::IpAddr = config.osc_bind.parse().map_err(|_| {
+            CaptureError::Config(format!(
+                "capture.osc_bind: found {:?}, expected an IP address such as 127.0.0.1",
+                config.osc_bind
+            ))
+        })?;
+        let addr = SocketAddr::new(ip, port);
+        let socket = UdpSocket::bind(addr).map_err(|e| {
+            CaptureError::Device(format!(
+                "cannot listen for OSC on {addr}: {e} (another program on that port? pick another with osc:PORT)"
+            ))
+        })?;
+        let local = socket
+            .local_addr()
+            .map_err(|e| CaptureError::Device(format!("OSC socket on {addr}: {e}")))?;
+        tracing::info!("osc: listening on {local} (OSCeleton /joint, KinectV2-OSC /bodies/...)");
+        Ok(OscSource {
+            socket,
+            local,
+            skeleton: Skeleton::kinect_v2_arc(),
+            started: Instant::now(),
+            buf: vec![0; 65_536],
+            pending: Vec::new(),
+            pending_len: 0,
+            pending_started: None,
+            last_joint_at: None,
+            expected: Vec::new(),
+            ready: VecDeque::with_capacity(READY_FRAMES),
+            spare: Vec::new(),
+            seq: 0,
+            stats: OscStats::default(),
+            events: VecDeque::new(),
+        })
+    }
+
+    /// The address actually bound.
+    pub fn local_addr(&self) -> SocketAddr {
+        self.local
+    }
+
+    /// Counters since the source was bound.
+    pub fn stats(&self) -> OscStats {
+        self.stats
+    }
+
+    /// The user events since the last call, oldest first.
+    pub fn drain_events(&mut self) -> impl Iterator<Item = OscEvent> + '_ {
+        self.events.drain(..)
+    }
+
+    /// Decodes one datagram received at `now` and assembles frames from it.
+    fn handle_datagram(&mut self, len: usize, now: Instant) {
+        self.stats.datagrams += 1;
+        let packet = match rosc::decoder::decode_udp(&self.buf[..len]) {
+            // One datagram is one packet: bytes left over mean a bundle element ran past
+            // the end (rosc stops there and keeps what it read).
+            Ok(([], p)) => p,
+            _ => {
+                self.stats.malformed += 1;
+                return;
+            }
+        };
+        self.handle_packet(packet, now, 0);
+        if self.pending_len > 0 && self.covers_expected() {
+            self.close_pending();
+        }
+    }
+
+    fn handle_packet(&mut self, packet: OscPacket, now: Instant, depth: usize) {
+        match packet {
+            OscPacket::Message(m) => {
+                self.stats.messages += 1;
+                self.handle_message(m, now);
+            }
+            OscPacket::Bundle(b) => {
+                if depth > 8 {
+                    self.stats.malformed += 1;
+                    return;
+                }
+                for p in b.content {
+                    self.handle_packet(p, now, depth + 1);
+                }
+            }
+        }
+    }
+
+    fn handle_message(&mut self, m: OscMessage, now: Instant) {
+        let addr = m.addr.as_str();
+        match addr {
+            "/joint" => match parse_osceleton_joint(&m.args) {
+                Parsed::Joint { body, joint, value } => self.add_joint(body, joint, value, now),
+                Parsed::Ignored => self.stats.ignored += 1,
+                Parsed::Malformed => self.stats.malformed += 1,
+            },
+            "/new_user" | "/new_skel" | "/lost_user" => match m.args.as_slice() {
+                [OscType::Int(id)] => {
+                    let id = *id as u32;
+                    let event = match addr {
+                        "/new_user" => OscEvent::NewUser(id),
+                        "/new_skel" => OscEvent::NewSkeleton(id),
+                        _ => {
+                            self.forget_body(id);
+                            OscEvent::LostUser(id)
+                        }
+                    };
+                    if self.events.len() >= EVENT_QUEUE {
+                        self.events.pop_front();
+                    }
+                    self.events.push_back(event);
+                }
+                _ => self.stats.malformed += 1,
+            },
+            _ if addr.starts_with("/bodies/") => match parse_kinect_v2_osc(addr, &m.args) {
+                Parsed::Joint { body, joint, value } => self.add_joint(body, joint, value, now),
+                Parsed::Ignored => self.stats.ignored += 1,
+                Parsed::Malformed => self.stats.malformed += 1,
+            },
+            _ => self.stats.ignored += 1,
+        }
+    }
+
+    /// A user left: it is no longer expected, and what arrived of it is dropped.
+    fn forget_body(&mut self, id: u32) {
+        self.expected.retain(|(b, _)| *b != id);
+        if let Some(i) = self.pending[..self.pending_len]
+            .iter()
+            .position(|b| b.id == id)
+        {
+            self.pending[i..self.pending_len].rotate_left(1);
+            self.pending_len -= 1;
+        }
+    }
+
+    fn add_joint(&mut self, body: u32, joint: KinectJoint, value: Joint, now: Instant) {
+        let bit = 1u32 << joint.index();
+        let index = match self.pending[..self.pending_len]
+            .iter()
+            .position(|b| b.id == body)
+        {
+            Some(i) => {
+                if self.pending[i].received & bit != 0 {
+                    // Rule 1: the sender has moved on to its next frame.
+                    self.close_pending();
+                    self.start_body(body)
+                } else {
+                    i
+                }
+            }
+            None => self.start_body(body),
+        };
+        if index >= MAX_BODIES {
+            self.stats.malformed += 1;
+            return;
+        }
+        if self.pending_started.is_none() {
+            self.pending_started = Some(now);
+        }
+        let b = &mut self.pending[index];
+        b.joints[joint.index()] = value;
+        b.received |= bit;
+        self.last_joint_at = Some(now);
+        self.stats.joints += 1;
+    }
+
+    /// Adds an empty body to the pending frame and returns its index (MAX_BODIES when the
+    /// frame is full).
+    fn start_body(&mut self, id: u32) -> usize {
+        if self.pending_len >= MAX_BODIES {
+            return MAX_BODIES;
+        }
+        if self.pending_len == self.pending.len() {
+            self.pending.push(PendingBody {
+                id,
+                joints: [Joint::default(); KINECT_JOINT_COUNT],
+                received: 0,
+            });
+        } else {
+            let b = &mut self.pending[self.pending_len];
+            b.id = id;
+            b.received = 0;
+        }
+        self.pending_len += 1;
+        self.pending_len - 1
+    }
+
+    /// Rule 2: the pending frame holds everything the previous frame held.
+    fn covers_expected(&self) -> bool {
+        !self.expected.is_empty()
+            && self.expected.iter().all(|(id, mask)| {
+                self.pending[..self.pending_len]
+                    .iter()
+                    .any(|b| b.id == *id && b.received & mask == *mask)
+            })
+    }
+
+    /// Turns the pending bodies into a ready frame.
+    fn close_pending(&mut self) {
+        if self.pending_len == 0 {
+            return;
+        }
+        let started = self.pending_started.take().unwrap_or_else(Instant::now);
+        let mut frame = self.spare.pop().unwrap_or_default();
+        frame.time_us = started.saturating_duration_since(self.started).as_micros() as i64;
+        frame.seq = self.seq;
+        self.seq += 1;
+        frame.captured = None;
+        frame.style = Default::default();
+        frame.bodies.resize_with(self.pending_len, Body::default);
+        self.expected.clear();
+        for (pending, body) in self.pending[..self.pending_len]
+            .iter()
+            .zip(frame.bodies.iter_mut())
+        {
+            body.id = pending.id;
+            body.joints.clear();
+            body.joints.extend_from_slice(&pending.joints);
+            fill_missing(&mut body.joints, pending.received);
+            self.expected.push((pending.id, pending.received));
+        }
+        self.pending_len = 0;
+        if self.ready.len() >= READY_FRAMES
+            && let Some(old) = self.ready.pop_front()
+        {
+            self.stats.dropped_frames += 1;
+            self.spare.push(old);
+        }
+        self.ready.push_back(frame);
+    }
+}
+
+/// Gives every joint not in `received` a finite position: SpineBase at the middle of the
+/// hips (inferred), others at their nearest received ancestor, else at the mean of the
+/// received joints (not tracked, confidence 0).
+fn fill_missing(joints: &mut [Joint], received: u32) {
+    let has = |k: KinectJoint| received & (1 << k.index()) != 0;
+    let mut mean = DVec3::ZERO;
+    let mut n = 0.0;
+    for k in KinectJoint::ALL {
+        if has(k) {
+            mean += joints[k.index()].position;
+            n += 1.0;
+        }
+    }
+    let mean = if n > 0.0 { mean / n } else { DVec3::ZERO };
+    for k in KinectJoint::ALL {
+        if has(k) {
+            continue;
+        }
+        if k == KinectJoint::SpineBase && has(KinectJoint::HipLeft) && has(KinectJoint::HipRight) {
+            let p = (joints[KinectJoint::HipLeft.index()].position
+                + joints[KinectJoint::HipRight.index()].position)
+                * 0.5;
+            joints[k.index()] = Joint {
+                position: p,
+                orientation: None,
+                confidence: 0.5,
+                state: TrackingState::Inferred,
+            };
+            continue;
+        }
+        let mut at = mean;
+        let mut cur = k.parent();
+        while let Some(p) = cur {
+            if has(p) {
+                at = joints[p.index()].position;
+                break;
+            }
+            cur = p.parent();
+        }
+        joints[k.index()] = Joint {
+            position: at,
+            orientation: None,
+            confidence: 0.0,
+            state: TrackingState::NotTracked,
+        };
+    }
+}
+
+/// What a message means.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Parsed {
+    Joint {
+        body: u32,
+        joint: KinectJoint,
+        value: Joint,
+    },
+    Ignored,
+    Malformed,
+}
+
+fn number(a: &OscType) -> Option<f64> {
+    match a {
+        OscType::Float(v) => Some(*v as f64),
+        OscType::Double(v) => Some(*v),
+        OscType::Int(v) => Some(*v as f64),
+        OscType::Long(v) => Some(*v as f64),
+        _ => None,
+    }
+}
+
+/// OSCeleton joint name -> Kinect v2 joint.
+fn osceleton_joint(name: &str) -> Option<KinectJoint> {
+    use KinectJoint::*;
+    Some(match name {
+        "head" => Head,
+        "neck" => Neck,
+        "torso" => SpineMid,
+        "waist" => SpineBase,
+        "l_shoulder" => ShoulderLeft,
+        "l_elbow" => ElbowLeft,
+        "l_wrist" => WristLeft,
+        "l_hand" => HandLeft,
+        "l_fingertip" | "l_finger" => HandTipLeft,
+        "r_shoulder" => ShoulderRight,
+        "r_elbow" => ElbowRight,
+        "r_wrist" => WristRight,
+        "r_hand" => HandRight,
+        "r_fingertip" | "r_finger" => HandTipRight,
+        "l_hip" => HipLeft,
+        "l_knee" => KneeLeft,
+        "l_foot" | "l_ankle" => AnkleLeft,
+        "r_hip" => HipRight,
+        "r_knee" => KneeRight,
+        "r_foot" | "r_ankle" => AnkleRight,
+        _ => return None,
+    })
+}
+
+fn joint_with_confidence(position: DVec3, confidence: f32) -> Joint {
+    let state = if confidence > 0.5 {
+        TrackingState::Tracked
+    } else if confidence > 0.0 {
+        TrackingState::Inferred
+    } else {
+        TrackingState::NotTracked
+    };
+    Joint {
+        position,
+        orientation: None,
+        confidence,
+        state,
+    }
+}
+
+/// `/joint s i f f f [f]`.
+fn parse_osceleton_joint(args: &[OscType]) -> Parsed {
+    let (name, user, coords, confidence) = match args {
+        [OscType::String(n), OscType::Int(u), x, y, z] => (n, *u, [x, y, z], None),
+        [OscType::String(n), OscType::Int(u), x, y, z, c] => (n, *u, [x, y, z], Some(c)),
+        _ => return Parsed::Malformed,
+    };
+    let (Some(x), Some(y), Some(z)) = (number(coords[0]), number(coords[1]), number(coords[2]))
+    else {
+        return Parsed::Malformed;
+    };
+    let confidence = match confidence.map(number) {
+        None => 1.0,
+        Some(Some(c)) if c.is_finite() => c.clamp(0.0, 1.0) as f32,
+        Some(_) => return Parsed::Malformed,
+    };
+    if !(x.is_finite() && y.is_finite() && z.is_finite()) {
+        return Parsed::Malformed;
+    }
+    let Some(joint) = osceleton_joint(name) else {
+        return Parsed::Ignored;
+    };
+    let position = if z.abs() > 20.0 {
+        DVec3::new(x, y, z) * 1e-3
+    } else {
+        DVec3::new(
+            (1280.0 - 2560.0 * x) * 1e-3,
+            (960.0 - 1920.0 * y) * 1e-3,
+            z * 1.28,
+        )
+    };
+    Parsed::Joint {
+        body: user as u32,
+        joint,
+        value: joint_with_confidence(position, confidence),
+    }
+}
+
+/// `/bodies/{id}/joints/{name} f f f [s]` (and `/bodies/{id}/hands/...`, ignored).
+fn parse_kinect_v2_osc(addr: &str, args: &[OscType]) -> Parsed {
+    let mut parts = addr.split('/').skip(2);
+    let (Some(id), Some(kind), Some(name), None) =
+        (parts.next(), parts.next(), parts.next(), parts.next())
+    else {
+        return Parsed::Malformed;
+    };
+    let Ok(id) = id.parse::<u64>() else {
+        return Parsed::Malformed;
+    };
+    match kind {
+        "joints" => {}
+        "hands" => return Parsed::Ignored,
+        _ => return Parsed::Malformed,
+    }
+    let (coords, state) = match args {
+        [x, y, z] => ([x, y, z], None),
+        [x, y, z, OscType::String(s)] => ([x, y, z], Some(s.as_str())),
+        _ => return Parsed::Malformed,
+    };
+    let (Some(x), Some(y), Some(z)) = (number(coords[0]), number(coords[1]), number(coords[2]))
+    else {
+        return Parsed::Malformed;
+    };
+    if !(x.is_finite() && y.is_finite() && z.is_finite()) {
+        return Parsed::Malformed;
+    }
+    let (state, confidence) = match state {
+        None | Some("Tracked") => (TrackingState::Tracked, 1.0),
+        Some("Inferred") => (TrackingState::Inferred, 0.5),
+        Some("NotTracked") => (TrackingState::NotTracked, 0.0),
+        Some(_) => return Parsed::Malformed,
+    };
+    let Some(joint) = KinectJoint::from_name(name) else {
+        return Parsed::Ignored;
+    };
+    Parsed::Joint {
+        body: (id ^ (id >> 32)) as u32,
+        joint,
+        value: Joint {
+            position: DVec3::new(x, y, z),
+            orientation: None,
+            confidence,
+            state,
+        },
+    }
+}
+
+impl Source for OscSource {
+    fn skeleton(&self) -> Arc<Skeleton> {
+        self.skeleton.clone()
+    }
+
+    fn nominal_rate_hz(&self) -> f64 {
+        30.0
+    }
+
+    fn describe(&self) -> String {
+        format!("osc:{} on {}", self.local.port(), self.local.ip())
+    }
+
+    fn next_frame(&mut self, stop: &AtomicBool) -> Result<Option<Frame>, CaptureError> {
+        let mut frame = Frame::default();
+        Ok(self.next_frame_into(stop, &mut frame)?.then_some(frame))
+    }
+
+    fn next_frame_into(
+        &mut self,
+        stop: &AtomicBool,
+        frame: &mut Frame,
+    ) -> Result<bool, CaptureError> {
+        loop {
+            if let Some(mut ready) = self.ready.pop_front() {
+                std::mem::swap(frame, &mut ready);
+                self.spare.push(ready);
+                self.stats.frames += 1;
+                return Ok(true);
+            }
+            if stop.load(Ordering::Relaxed) {
+                return Ok(false);
+            }
+            let wait = match self.last_joint_at {
+                Some(t) if self.pending_len > 0 => {
+                    let left = QUIET.saturating_sub(t.elapsed());
+                    if left.is_zero() {
+                        // Rule 3.
+                        self.close_pending();
+                        continue;
+                    }
+                    left.max(Duration::from_millis(1))
+                }
+                _ => POLL,
+            };
+            // A zero timeout would block forever; `wait` is at least 1 ms.
+            if let Err(e) = self.socket.set_read_timeout(Some(wait)) {
+                self.stats.socket_errors += 1;
+                tracing::warn!("osc: cannot set the socket time-out: {e}");
+                std::thread::sleep(wait);
+                continue;
+            }
+            match self.socket.recv_from(&mut self.buf) {
+                Ok((len, _from)) => self.handle_datagram(len, Instant::now()),
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
+                    ) => {}
+                Err(e) => {
+                    // E.g. ICMP errors surfaced on the socket: not fatal for a listener.
+                    self.stats.socket_errors += 1;
+                    tracing::debug!("osc: receive error on {}: {e}", self.local);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn s(v: &str) -> OscType {
+        OscType::String(v.into())
+    }
+
+    #[test]
+    fn osceleton_normalised_and_raw_coordinates_become_metres() {
+        // Normalised: x = (1280 - X)/2560 etc. for X = 200 mm, Y = -300 mm, Z = 2000 mm.
+        let (x, y, z) = (
+            (1280.0 - 200.0) / 2560.0,
+            (960.0 - -300.0) / 1920.0,
+            2000.0 * 7.8125 / 10000.0,
+        );
+        let Parsed::Joint { body, joint, value } = parse_osceleton_joint(&[
+            s("l_hand"),
+            OscType::Int(2),
+            OscType::Float(x as f32),
+            OscType::Float(y as f32),
+            OscType::Float(z as f32),
+        ]) else {
+            panic!("not a joint");
+        };
+        assert_eq!((body, joint), (2, KinectJoint::HandLeft));
+        assert!(
+            (value.position - DVec3::new(0.2, -0.3, 2.0)).length() < 1e-5,
+            "{:?}",
+            value.position
+        );
+        assert_eq!(value.state, TrackingState::Tracked);
+        let Parsed::Joint { value, .. } = parse_osceleton_joint(&[
+            s("torso"),
+            OscType::Int(1),
+            OscType::Float(200.0),
+            OscType::Float(-300.0),
+            OscType::Float(2000.0),
+            OscType::Float(0.5),
+        ]) else {
+            panic!("not a joint");
+        };
+        assert!((value.position - DVec3::new(0.2, -0.3, 2.0)).length() < 1e-9);
+        assert_eq!(
+            (value.confidence, value.state),
+            (0.5, TrackingState::Inferred)
+        );
+    }
+
+    #[test]
+    fn bad_osceleton_messages_are_malformed_unknown_joints_ignored() {
+        let xyz = [
+            OscType::Float(0.5),
+            OscType::Float(0.5),
+            OscType::Float(1.0),
+        ];
+        let mut args = vec![s("l_collar"), OscType::Int(1)];
+        args.extend(xyz.iter().cloned());
+        assert_eq!(parse_osceleton_joint(&args), Parsed::Ignored);
+        assert_eq!(
+            parse_osceleton_joint(&[s("head"), OscType::Int(1)]),
+            Parsed::Malformed
+        );
+        assert_eq!(
+            parse_osceleton_joint(&[
+                s("head"),
+                OscType::Int(1),
+                OscType::Float(f32::NAN),
+                OscType::Float(0.0),
+                OscType::Float(1.0)
+            ]),
+            Parsed::Malformed
+        );
+        assert_eq!(
+            parse_osceleton_joint(&[
+                s("head"),
+                s("1"),
+                OscType::Float(0.0),
+                OscType::Float(0.0),
+                OscType::Float(1.0)
+            ]),
+            Parsed::Malformed
+        );
+    }
+
+    #[test]
+    fn kinect_v2_osc_addresses() {
+        let args = [
+            OscType::Float(0.1),
+            OscType::Float(0.2),
+            OscType::Float(2.5),
+            s("Inferred"),
+        ];
+        let Parsed::Joint { body, joint, value } =
+            parse_kinect_v2_osc("/bodies/72057594037928123/joints/ElbowLeft", &args)
+        else {
+            panic!("not a joint")
+        };
+        let id: u64 = 72057594037928123;
+        assert_eq!(body, (id ^ (id >> 32)) as u32);
+        assert_eq!(joint, KinectJoint::ElbowLeft);
+        assert_eq!(
+            (value.state, value.confidence),
+            (TrackingState::Inferred, 0.5)
+        );
+        assert!((value.position - DVec3::new(0.1, 0.2, 2.5)).length() < 1e-6);
+        assert_eq!(
+            parse_kinect_v2_osc("/bodies/1/hands/Left", &[s("Open"), s("High")]),
+            Parsed::Ignored
+        );
+        assert_eq!(
+            parse_kinect_v2_osc("/bodies/x/joints/Head", &args),
+            Parsed::Malformed
+        );
+        assert_eq!(
+            parse_kinect_v2_osc("/bodies/1/joints/Head/extra", &args),
+            Parsed::Malformed
+        );
+        assert_eq!(
+            parse_kinect_v2_osc("/bodies/1/joints/Tail", &args),
+            Parsed::Ignored
+        );
+        assert_eq!(
+            parse_kinect_v2_osc("/bodies/1/joints/Head", &args[..2]),
+            Parsed::Malformed
+        );
+        assert_eq!(
+            parse_kinect_v2_osc(
+                "/bodies/1/joints/Head",
+                &[
+                    OscType::Float(0.0),
+                    OscType::Float(0.0),
+                    OscType::Float(1.0),
+                    s("Maybe")
+                ]
+            ),
+            Parsed::Malformed
+        );
+    }
+
+    #[test]
+    fn missing_joints_get_finite_positions_from_what_arrived() {
+        let mut joints = [Joint::default(); KINECT_JOINT_COUNT];
+        let mut received = 0;
+        for (k, p) in [
+            (KinectJoint::HipLeft, DVec3::new(-0.1, 0.9, 2.0)),
+            (KinectJoint::HipRight, DVec3::new(0.1, 0.9, 2.0)),
+            (KinectJoint::SpineMid, DVec3::new(0.0, 1.2, 2.0)),
+            (KinectJoint::ElbowLeft, DVec3::new(-0.3, 1.2, 2.0)),
+        ] {
+            joints[k.index()] = Joint::tracked(p);
+            received |= 1 << k.index();
+        }
+        fill_missing(&mut joints, received);
+        let spine_base = joints[KinectJoint::SpineBase.index()];
+        assert_eq!(spine_base.state, TrackingState::Inferred);
+        assert!((spine_base.position - DVec3::new(0.0, 0.9, 2.0)).length() < 1e-12);
+        let wrist = joints[KinectJoint::WristLeft.index()];
+        assert_eq!(
+            (wrist.state, wrist.confidence),
+            (TrackingState::NotTracked, 0.0)
+        );
+        assert_eq!(wrist.position, DVec3::new(-0.3, 1.2, 2.0));
+        assert!(joints.iter().all(|j| j.position.is_finite()));
+    }
+
+    fn source() -> OscSource {
+        OscSource::bind(0, &CaptureConfig::default()).unwrap()
+    }
+
+    fn joint_msg(name: &str, user: i32, x: f32) -> OscPacket {
+        OscPacket::Message(OscMessage {
+            addr: "/joint".into(),
+            args: vec![
+                s(name),
+                OscType::Int(user),
+                OscType::Float(x),
+                OscType::Float(0.5),
+                OscType::Float(1.0),
+            ],
+        })
+    }
+
+    #[test]
+    fn frames_close_on_repeat_then_on_covering_the_previous_frame() {
+        let mut src = source();
+        let t = Instant::now();
+        for (i, name) in ["head", "neck", "torso"].iter().enumerate() {
+            src.handle_packet(joint_msg(name, 1, i as f32 * 0.1), t, 0);
+        }
+        assert!(src.ready.is_empty());
+        // `head` again: the first frame is complete (rule 1).
+        src.handle_packet(joint_msg("head", 1, 0.5), t, 0);
+        assert_eq!(src.ready.len(), 1);
+        assert_eq!(src.expected, vec![(1, 0b1 << 3 | 0b1 << 2 | 0b1 << 1)]);
+        src.handle_packet(joint_msg("neck", 1, 0.5), t, 0);
+        src.handle_packet(joint_msg("torso", 1, 0.5), t, 0);
+        // Every joint of the previous frame is there (rule 2, checked per datagram).
+        assert!(src.covers_expected());
+        src.close_pending();
+        assert_eq!(src.ready.len(), 2);
+        let f = &src.ready[0];
+        assert_eq!(f.bodies.len(), 1);
+        assert_eq!(f.bodies[0].joints.len(), KINECT_JOINT_COUNT);
+        assert_eq!((src.ready[0].seq, src.ready[1].seq), (0, 1));
+    }
+
+    #[test]
+    fn lost_users_are_no_longer_expected() {
+        let mut src = source();
+        let t = Instant::now();
+        src.handle_packet(joint_msg("head", 1, 0.1), t, 0);
+        src.handle_packet(joint_msg("head", 2, 0.1), t, 0);
+        src.close_pending();
+        assert_eq!(src.expected.len(), 2);
+        src.handle_packet(
+            OscPacket::Message(OscMessage {
+                addr: "/lost_user".into(),
+                args: vec![OscType::Int(2)],
+            }),
+            t,
+            0,
+        );
+        assert_eq!(src.expected.len(), 1);
+        assert_eq!(
+            src.drain_events().collect::<Vec<_>>(),
+            vec![OscEvent::LostUser(2)]
+        );
+        src.handle_packet(joint_msg("head", 1, 0.2), t, 0);
+        assert!(src.covers_expected());
+    }
+
+    proptest! {
+        #[test]
+        fn any_bytes_are_handled_without_panic(bytes in proptest::collection::vec(any::<u8>(), 0..512)) {
+            let mut src = source();
+            src.buf[..bytes.len()].copy_from_slice(&bytes);
+            src.handle_datagram(bytes.len(), Instant::now());
+            prop_assert_eq!(src.stats.datagrams, 1);
+        }
+
+        #[test]
+        fn any_joint_arguments_are_handled_without_panic(
+            name in "[a-z_]{0,12}", user in any::<i32>(), x in any::<f32>(), y in any::<f32>(), z in any::<f32>()
+        ) {
+            let parsed = parse_osceleton_joint(&[OscType::String(name), OscType::Int(user), OscType::Float(x), OscType::Float(y), OscType::Float(z)]);
+            if let Parsed::Joint { value, .. } = parsed {
+                prop_assert!(value.position.is_finite());
+            }
+        }
+    }
+}
