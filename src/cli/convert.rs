@@ -14,17 +14,12 @@ pub struct ConvertArgs {
     pub input: PathBuf,
     /// The file to write (.mcr, .csv or .bvh).
     pub output: PathBuf,
-    /// BVH length unit in metres (e.g. 0.01 for centimetres); default: from the joint map.
-    #[arg(long, value_name = "METRES")]
-    pub unit: Option<f64>,
-    /// Joint map for BVH input: a shipped name (bandai-namco, cmu) or a TOML file.
-    #[arg(long, value_name = "NAME|FILE")]
-    pub joint_map: Option<String>,
+    #[command(flatten)]
+    pub read: super::features::ReadArgs,
 }
 
 pub fn run(args: ConvertArgs, _config: &Config) -> anyhow::Result<()> {
-    let options = super::inspect::read_options(args.unit, args.joint_map.as_deref())?;
-    let (clip, report) = read_clip(&args.input, &options)?;
+    let (clip, report) = read_clip(&args.input, &args.read.options()?)?;
     for w in &report.warnings {
         tracing::warn!("{w}");
     }

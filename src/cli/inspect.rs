@@ -1,8 +1,9 @@
 //! `moodcast inspect FILE`: what a motion file holds.
 
+use super::features::ReadArgs;
 use crate::config::Config;
-use crate::formats::{ReadOptions, read_clip};
-use crate::skeleton::{Clip, JointMap, TrackingState};
+use crate::formats::read_clip;
+use crate::skeleton::{Clip, TrackingState};
 use crate::style::classes::ClassThresholds;
 use crate::style::period::find_period;
 use crate::style::tracks::LocalTracks;
@@ -21,25 +22,8 @@ pub struct InspectArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
-    /// BVH length unit in metres (e.g. 0.01 for centimetres); default: from the joint map.
-    #[arg(long, value_name = "METRES")]
-    pub unit: Option<f64>,
-    /// Joint map for BVH files: a shipped name (bandai-namco, cmu) or a TOML file.
-    #[arg(long, value_name = "NAME|FILE")]
-    pub joint_map: Option<String>,
-}
-
-/// Builds the reader options from the common `--unit` / `--joint-map` flags.
-pub fn read_options(unit: Option<f64>, joint_map: Option<&str>) -> anyhow::Result<ReadOptions> {
-    if let Some(u) = unit
-        && !(u.is_finite() && u > 0.0)
-    {
-        anyhow::bail!("--unit {u}: expected a length in metres > 0 (0.01 for centimetres)");
-    }
-    Ok(ReadOptions {
-        bvh_unit_m: unit,
-        joint_map: joint_map.map(JointMap::by_name_or_path).transpose()?,
-    })
+    #[command(flatten)]
+    pub read: ReadArgs,
 }
 
 /// What `inspect` reports.
@@ -226,8 +210,7 @@ impl Inspection {
 }
 
 pub fn run(args: InspectArgs, _config: &Config) -> anyhow::Result<()> {
-    let options = read_options(args.unit, args.joint_map.as_deref())?;
-    let (clip, report) = read_clip(&args.file, &options)?;
+    let (clip, report) = read_clip(&args.file, &args.read.options()?)?;
     let inspection = inspect_clip(&clip, report.warnings);
     if args.json {
         println!(

@@ -61,12 +61,8 @@ pub struct StreamArgs {
     /// No status line on stderr.
     #[arg(long)]
     pub no_status: bool,
-    /// BVH length unit in metres (e.g. 0.01); default: from the joint map.
-    #[arg(long, value_name = "METRES")]
-    pub unit: Option<f64>,
-    /// Joint map for BVH sources: a shipped name (bandai-namco, cmu) or a TOML file.
-    #[arg(long, value_name = "NAME|FILE")]
-    pub joint_map: Option<String>,
+    #[command(flatten)]
+    pub read: super::features::ReadArgs,
 }
 
 /// Applies the flags over the configuration.
@@ -154,7 +150,7 @@ pub fn output_writer(
 
 pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
     let config = effective_config(&args, config)?;
-    let read = super::inspect::read_options(args.unit, args.joint_map.as_deref())?;
+    let read = args.read.options()?;
     let replay = ReplayOptions {
         speed: config.stream.speed,
         looped: config.stream.looped,
