@@ -1,0 +1,233 @@
+//! `moodcast plot spectrum|style|features ... --out FILE.png`: charts of the analyses
+//! (see `render::plots`).
+
+use super::features::ReadArgs;
+use super::render::parse_size;
+use crate::config::Config;
+use crate::render::plots::{self, SpectrumPlot};
+use crate::style::model::{Axis, StyleModel};
+use anyhow::Context;
+use std::path::{Path, PathBuf};
+
+/// A body-local axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum AxisArg {
+    /// Along the hip line (left hip to right hip).
+    X,
+    /// Up.
+    Y,
+    /// Forward/backward.
+    Z,
+}
+
+impl From<AxisArg> for Axis {
+    fn from(a: AxisArg) -> Axis {
+        match a {
+            AxisArg::X => Axis::X,
+            AxisArg::Y => Axis::Y,
+            AxisArg::Z => Axis::Z,
+        }
+    }
+}
+
+/// Plot spectra, style models and kinematic cues as PNG charts.
+///
+/// Example: moodcast plot spectrum walk.bvh --compare walk-angry.mcr --joint HandRight --axis y --out spectrum.png
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    pub what: PlotCommand,
+}
+
+/// What to plot.
+#[derive(Debug, clap::Subcommand)]
+pub enum PlotCommand {
+    /// Amplitude spectra of one joint's coordinate (body-local) on a Hz axis.
+    Spectrum(SpectrumArgs),
+    /// What a style model adds, per axis and body-part class, for one joint.
+    Style(StyleArgs),
+    /// The kinematic cues (see `moodcast features`) of clips side by side.
+    Features(FeaturesArgs),
+}
+
+/// Plot the single-sided amplitude spectrum R(w) of one joint's coordinate in the
+/// body-local frame (origin below the pelvis, x along the hips, y up, z forward-back),
+/// one line per clip, on a Hz axis. DC (the mean posture) is left out unless --dc.
+///
+/// Example: moodcast plot spectrum walk.bvh --compare walk-angry.mcr --joint HandRight --axis y --max-hz 6 --out spectrum.png
+#[derive(Debug, clap::Args)]
+pub struct SpectrumArgs {
+    /// The first clip: .bvh, .csv (Kinect v2) or .mcr.
+    pub input: PathBuf,
+    /// More clips on the same axes (repeat the flag).
+    #[arg(long, value_name = "OTHER")]
+    pub compare: Vec<PathBuf>,
+    /// The joint: the file's own name or a Kinect v2 name (HandRight, KneeLeft, ...).
+    #[arg(long, value_name = "NAME")]
+    pub joint: String,
+    /// The body-local axis.
+    #[arg(long, value_enum)]
+    pub axis: AxisArg,
+    /// Output .png.
+    #[arg(long, short = 'o', value_name = "FILE")]
+    pub out: PathBuf,
+    /// Highest frequency shown, Hz (default: the Nyquist frequency, half the rate).
+    #[arg(long, value_name = "HZ")]
+    pub max_hz: Option<f64>,
+    /// Include bin 0 (the mean).
+    #[arg(long)]
+    pub dc: bool,
+    /// Legend text of a clip, in order (IN first; repeat the flag; default: file name).
+    #[arg(long, value_name = "TEXT")]
+    pub label: Vec<String>,
+    /// Image size, WIDTHxHEIGHT pixels.
+    #[arg(long, value_name = "WxH", value_parser = parse_size, default_value = "800x500")]
+    pub size: (u32, u32),
+    #[command(flatten)]
+    pub read: ReadArgs,
+}
+
+/// Plot what a style model adds to one joint: for every body-part class the model has
+/// and every body-local axis, the learned amplitude difference (style minus neutral) on
+/// the model's Hz axis, with the neutral amplitude for scale, in cm.
+///
+/// Example: moodcast plot style angry --joint HandRight --out angry-hand.png
+#[derive(Debug, clap::Args)]
+pub struct StyleArgs {
+    /// A shipped style name (angry, happy, sad, ...) or a model .json.
+    pub model: String,
+    /// Kinect v2 joint name (HandRight, KneeLeft, ...).
+    #[arg(long, value_name = "NAME")]
+    pub joint: String,
+    /// Output .png.
+    #[arg(long, short = 'o', value_name = "FILE")]
+    pub out: PathBuf,
+    /// Highest frequency shown, Hz (default: the model's whole axis).
+    #[arg(long, value_name = "HZ")]
+    pub max_hz: Option<f64>,
+    /// Size of one chart, WIDTHxHEIGHT pixels (the image is 3 charts wide, one row per
+    /// class).
+    #[arg(long, value_name = "WxH", value_parser = parse_size, default_value = "420x300")]
+    pub size: (u32, u32),
+}
+
+/// Plot the kinematic cues of clips as bar charts, one per cue, clips side by side.
+///
+/// Example: moodcast plot features walk.bvh --compare walk-sad.mcr --out cues.png
+#[derive(Debug, clap::Args)]
+pub struct FeaturesArgs {
+    /// The first clip: .bvh, .csv (Kinect v2) or .mcr.
+    pub input: PathBuf,
+    /// More clips (repeat the flag).
+    #[arg(long, value_name = "OTHER")]
+    pub compare: Vec<PathBuf>,
+    /// Output .png.
+    #[arg(long, short = 'o', value_name = "FILE")]
+    pub out: PathBuf,
+    /// Key text of a clip, in order (IN first; repeat the flag; default: file name).
+    #[arg(long, value_name = "TEXT")]
+    pub label: Vec<String>,
+    /// Size of one chart, WIDTHxHEIGHT pixels (the image is 3 charts wide, 4 high).
+    #[arg(long, value_name = "WxH", value_parser = parse_size, default_value = "400x260")]
+    pub size: (u32, u32),
+    #[command(flatten)]
+    pub read: ReadArgs,
+}
+
+fn check_png(out: &Path) -> anyhow::Result<()> {
+    if crate::render::ImageKind::of(out)? != crate::render::ImageKind::Png {
+        anyhow::bail!(
+            "{}: plots are PNG images; give a path ending in .png",
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| p.display().to_string())
+}
+
+/// Reads IN and the --compare clips, each with its label (--label or the file name).
+fn read_labelled(
+    read: &ReadArgs,
+    input: &Path,
+    compare: &[PathBuf],
+    labels: &[String],
+) -> anyhow::Result<Vec<(crate::skeleton::Clip, String)>> {
+    let paths: Vec<&Path> = std::iter::once(input)
+        .chain(compare.iter().map(PathBuf::as_path))
+        .collect();
+    if labels.len() > paths.len() {
+        anyhow::bail!(
+            "{} --label values for {} clips: give at most one label per clip, in order (IN first)",
+            labels.len(),
+            paths.len()
+        );
+    }
+    paths
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let mut clip = read
+                .read(p)
+                .with_context(|| format!("reading {}", p.display()))?;
+            // Errors name the file given (a recording's header may name its origin).
+            clip.source = p.display().to_string();
+            Ok((clip, labels.get(i).cloned().unwrap_or_else(|| file_name(p))))
+        })
+        .collect()
+}
+
+pub fn run(args: Args, _config: &Config) -> anyhow::Result<()> {
+    match args.what {
+        PlotCommand::Spectrum(a) => {
+            check_png(&a.out)?;
+            let clips = read_labelled(&a.read, &a.input, &a.compare, &a.label)?;
+            let refs: Vec<_> = clips.iter().map(|(c, l)| (c, l.clone())).collect();
+            let plot = SpectrumPlot {
+                max_hz: a.max_hz,
+                include_dc: a.dc,
+                width: a.size.0,
+                height: a.size.1,
+                ..SpectrumPlot::new(a.joint, a.axis.into())
+            };
+            let s = plots::plot_spectrum(&refs, &plot, &a.out)?;
+            tracing::info!(
+                "wrote {}: {}x{} pixels, {} clip(s)",
+                s.path,
+                s.width,
+                s.height,
+                refs.len()
+            );
+        }
+        PlotCommand::Style(a) => {
+            check_png(&a.out)?;
+            let model = StyleModel::resolve(&a.model)?;
+            let s = plots::plot_style(&model, &a.joint, a.size, a.max_hz, &a.out)?;
+            tracing::info!(
+                "wrote {}: {}x{} pixels, {} chart(s)",
+                s.path,
+                s.width,
+                s.height,
+                s.charts.len()
+            );
+        }
+        PlotCommand::Features(a) => {
+            check_png(&a.out)?;
+            let clips = read_labelled(&a.read, &a.input, &a.compare, &a.label)?;
+            let refs: Vec<_> = clips.iter().map(|(c, l)| (c, l.clone())).collect();
+            let s = plots::plot_features(&refs, a.size, &a.out)?;
+            tracing::info!(
+                "wrote {}: {}x{} pixels, {} clip(s)",
+                s.path,
+                s.width,
+                s.height,
+                refs.len()
+            );
+        }
+    }
+    Ok(())
+}
