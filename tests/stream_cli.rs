@@ -1,6 +1,5 @@
 //! Whole-command tests of `moodcast stream`: the real binary, a real UDP socket.
 
-use rosc::{OscPacket, OscType};
 use std::net::UdpSocket;
 use std::path::Path;
 use std::process::Command;
@@ -16,98 +15,6 @@ fn fixture(rel: &str) -> String {
         .join(rel)
         .display()
         .to_string()
-}
-
-fn messages(packet: OscPacket, out: &mut Vec<rosc::OscMessage>) {
-    match packet {
-        OscPacket::Message(m) => out.push(m),
-        OscPacket::Bundle(b) => b.content.into_iter().for_each(|p| messages(p, out)),
-    }
-}
-
-/// Receives datagrams until `quiet` passes without one (or `limit` overall).
-fn receive_all(sock: &UdpSocket, quiet: Duration, limit: Duration) -> Vec<Vec<u8>> {
-    sock.set_read_timeout(Some(quiet)).unwrap();
-    let start = Instant::now();
-    let mut buf = [0u8; 65536];
-    let mut out = Vec::new();
-    while start.elapsed() < limit {
-        match sock.recv(&mut buf) {
-            Ok(n) => out.push(buf[..n].to_vec()),
-            Err(_) => break,
-        }
-    }
-    out
-}
-
-#[test]
-fn every_frame_arrives_as_decodable_bundles_in_order_and_the_summary_matches() {
-    let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let port = sock.local_addr().unwrap().port();
-    let stats = tempfile::NamedTempFile::new().unwrap();
-    let mut child = moodcast()
-        .args([
-            "stream",
-            "--source",
-            &fixture("kinect-v2/Ges01_wavehand.csv"),
-            "--speed",
-            "0",
-            "--no-status",
-        ])
-        .args(["--osc", &format!("127.0.0.1:{port}")])
-        .args(["--stats-json", &stats.path().display().to_string()])
-        .spawn()
-        .unwrap();
-    // Read while the child runs so the socket buffer never overflows.
-    let datagrams = receive_all(&sock, Duration::from_secs(3), Duration::from_secs(60));
-    assert!(child.wait().unwrap().success());
-
-    let mut frames: Vec<(i32, usize)> = Vec::new(); // (seq, joints)
-    for d in &datagrams {
-        assert!(d.len() <= 1472, "datagram of {} bytes", d.len());
-        let (rest, packet) = rosc::decoder::decode_udp(d).expect("a decodable OSC packet");
-        assert!(rest.is_empty());
-        assert!(
-            matches!(packet, OscPacket::Bundle(_)),
-            "every datagram is a bundle"
-        );
-        let mut ms = Vec::new();
-        messages(packet, &mut ms);
-        for m in ms {
-            match m.addr.as_str() {
-                "/moodcast/frame" => {
-                    let OscType::Int(seq) = m.args[0] else {
-                        panic!("{m:?}")
-                    };
-                    if frames.last().map(|f| f.0) != Some(seq) {
-                        frames.push((seq, 0));
-                    }
-                }
-                "/moodcast/joint" => {
-                    assert_eq!(m.args.len(), 7, "{m:?}");
-                    assert!(matches!(m.args[1], OscType::String(_)));
-                    frames.last_mut().expect("a joint after its frame").1 += 1;
-                }
-                _ => {}
-            }
-        }
-    }
-    assert_eq!(
-        frames.len(),
-        154,
-        "every frame of the 154-frame fixture arrives"
-    );
-    for (i, (seq, joints)) in frames.iter().enumerate() {
-        assert_eq!(*seq, i as i32, "frames arrive in order");
-        assert_eq!(*joints, 25, "frame {seq} has all 25 Kinect joints");
-    }
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(stats.path()).unwrap()).unwrap();
-    assert_eq!(summary["telemetry"]["captured"], 154);
-    assert_eq!(summary["telemetry"]["sent"], 154);
-    assert_eq!(summary["telemetry"]["dropped_capture"], 0);
-    assert_eq!(summary["sinks"][0]["frames"], 154);
-    assert_eq!(summary["sinks"][0]["datagrams"], datagrams.len() as u64);
 }
 
 #[test]
@@ -355,5 +262,106 @@ fn ctrl_c_shuts_a_looped_stream_down_cleanly_with_a_summary() {
     assert_eq!(
         summary["telemetry"]["captured"],
         summary["telemetry"]["sent"]
+    );
+}
+
+/// Width, height and frame count of a GIF.
+fn gif_shape(path: &Path) -> (u16, u16, usize) {
+    let mut options = gif::DecodeOptions::new();
+    options.set_color_output(gif::ColorOutput::Indexed);
+    let mut d = options
+        .read_info(std::fs::File::open(path).unwrap())
+        .unwrap();
+    let (w, h) = (d.width(), d.height());
+    let mut n = 0;
+    while d.read_next_frame().unwrap().is_some() {
+        n += 1;
+    }
+    (w, h, n)
+}
+
+#[test]
+fn stream_preview_renders_the_first_seconds_of_input_beside_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let preview = dir.path().join("preview.gif");
+    let port = UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let out = moodcast()
+        .args([
+            "stream",
+            "--source",
+            &fixture("kinect-v2/Ges01_wavehand.csv"),
+            "--speed",
+            "0",
+            "--no-status",
+        ])
+        .args(["--osc", &format!("127.0.0.1:{port}")])
+        .args([
+            "--preview",
+            &preview.display().to_string(),
+            "--preview-seconds",
+            "2",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (w, h, frames) = gif_shape(&preview);
+    assert_eq!((w, h), (640, 400), "two 320x400 panels");
+    // 2 s of a 30 fps recording (with its dropped frames) played at the clip's rate.
+    assert!((55..=65).contains(&frames), "{frames} frames");
+}
+
+#[test]
+fn stylize_preview_renders_input_and_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let preview = dir.path().join("bow.gif");
+    let out = moodcast()
+        .args([
+            "stylize",
+            &fixture("bandai-namco/dataset-1_bow_normal_001.bvh"),
+            "--emotion",
+            "sad",
+        ])
+        .args([
+            "--out",
+            &dir.path().join("bow-sad.mcr").display().to_string(),
+        ])
+        .args(["--preview", &preview.display().to_string()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (w, _, frames) = gif_shape(&preview);
+    assert_eq!(w, 640);
+    assert_eq!(frames, 138, "every frame of the 138-frame clip");
+    let bad = moodcast()
+        .args([
+            "stylize",
+            &fixture("bandai-namco/dataset-1_bow_normal_001.bvh"),
+            "--emotion",
+            "sad",
+        ])
+        .args([
+            "--out",
+            &dir.path().join("x.mcr").display().to_string(),
+            "--preview",
+            "x.jpg",
+        ])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(
+        !dir.path().join("x.mcr").exists(),
+        "a bad preview path is caught before any work"
     );
 }

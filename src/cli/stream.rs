@@ -55,6 +55,12 @@ pub struct StreamArgs {
     /// Also write the frames exactly as sent to FILE.mcr or FILE.csv.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
+    /// Also render the first --preview-seconds of input beside output: .gif or .png.
+    #[arg(long, value_name = "FILE.gif|FILE.png")]
+    pub preview: Option<PathBuf>,
+    /// How much of the stream the preview shows, seconds.
+    #[arg(long, value_name = "SECONDS", default_value_t = 10.0)]
+    pub preview_seconds: f64,
     /// Write the end-of-run summary as JSON to FILE.
     #[arg(long, value_name = "FILE")]
     pub stats_json: Option<PathBuf>,
@@ -117,6 +123,46 @@ pub fn build_stage(config: &Config) -> anyhow::Result<Box<dyn Stage>> {
     )
 }
 
+/// Keeps copies of the frames of the first `limit_us` of a stream, for `--preview`.
+/// Only used when a preview is asked for; it stops copying (and allocating) once full.
+#[derive(Default)]
+struct PreviewBuffer {
+    limit_us: i64,
+    first_us: Option<i64>,
+    frames: Vec<crate::skeleton::Frame>,
+}
+
+impl PreviewBuffer {
+    fn keep(&mut self, frame: &crate::skeleton::Frame) {
+        let first = *self.first_us.get_or_insert(frame.time_us);
+        if frame.time_us - first <= self.limit_us {
+            self.frames.push(frame.clone());
+        }
+    }
+}
+
+type SharedPreview = Arc<std::sync::Mutex<PreviewBuffer>>;
+
+fn preview_buffer(seconds: f64) -> SharedPreview {
+    Arc::new(std::sync::Mutex::new(PreviewBuffer {
+        limit_us: (seconds * 1e6) as i64,
+        ..PreviewBuffer::default()
+    }))
+}
+
+/// A hook that copies frames into `preview`, then runs `next` (if any).
+fn keeping(preview: SharedPreview, mut next: Option<FrameWriter>) -> FrameWriter {
+    Box::new(move |f| {
+        if let Ok(mut p) = preview.lock() {
+            p.keep(f);
+        }
+        match next.as_mut() {
+            Some(w) => w(f),
+            None => Ok(()),
+        }
+    })
+}
+
 /// A writer for `--out`: a recording or a wide CSV, flushed every frame.
 pub fn output_writer(
     path: &Path,
@@ -162,13 +208,39 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
     let skeleton = source.skeleton();
     let stage = build_stage(&config)?;
     let sinks = sink::build_all(&config.sink)?;
-    let output = match &args.out {
+    let mut output = match &args.out {
         Some(p) => Some(output_writer(
             p,
             &skeleton,
             source.nominal_rate_hz(),
             &source.describe(),
         )?),
+        None => None,
+    };
+    let mut raw = None;
+    let preview = match &args.preview {
+        Some(p) => {
+            crate::render::ImageKind::of(p)?;
+            if !(args.preview_seconds.is_finite() && args.preview_seconds > 0.0) {
+                anyhow::bail!(
+                    "--preview-seconds {}: expected seconds > 0",
+                    args.preview_seconds
+                );
+            }
+            let (input, sent) = (
+                preview_buffer(args.preview_seconds),
+                preview_buffer(args.preview_seconds),
+            );
+            raw = Some(keeping(input.clone(), None));
+            output = Some(keeping(sent.clone(), output));
+            Some((
+                p.clone(),
+                input,
+                sent,
+                source.nominal_rate_hz(),
+                source.describe(),
+            ))
+        }
         None => None,
     };
     let stop = Arc::new(AtomicBool::new(false));
@@ -195,12 +267,39 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
             queue_frames: config.stream.queue_frames,
             status_interval,
             output_writer: output,
+            raw_writer: raw,
             ..Default::default()
         },
         stop,
         Arc::new(Telemetry::new()),
     )?;
     eprintln!("{}", summary.report());
+    if let Some((path, input, sent, rate_hz, label)) = preview {
+        let take = |b: &SharedPreview| {
+            b.lock()
+                .map(|mut p| std::mem::take(&mut p.frames))
+                .unwrap_or_default()
+        };
+        let clip = |frames, what: &str| crate::skeleton::Clip {
+            skeleton: skeleton.clone(),
+            frames,
+            rate_hz,
+            source: format!("{label} ({what})"),
+        };
+        let (input, sent) = (clip(take(&input), "input"), clip(take(&sent), "sent"));
+        if sent.frames.is_empty() {
+            tracing::warn!(
+                "--preview {}: no frame was sent, nothing to render",
+                path.display()
+            );
+        } else {
+            let r = crate::render::write_input_output_preview(&input, &sent, &path, None)?;
+            eprintln!(
+                "preview: {} ({}x{}, {} frames)",
+                r.path, r.width, r.height, r.frames
+            );
+        }
+    }
     if let Some(p) = &args.stats_json {
         let json = serde_json::to_string_pretty(&summary).context("encoding the summary")?;
         std::fs::write(p, json + "\n").with_context(|| format!("writing {}", p.display()))?;

@@ -57,13 +57,20 @@ pub struct Args {
     /// Output file: .mcr (recording), .csv (wide export) or .bvh (retargeted rig).
     #[arg(long, short = 'o', value_name = "OUT")]
     pub out: PathBuf,
+    /// Also render the input and the output side by side: an animated .gif or a .png
+    /// contact sheet of key frames.
+    #[arg(long, value_name = "FILE.gif|FILE.png")]
+    pub preview: Option<PathBuf>,
     #[command(flatten)]
     pub read: ReadArgs,
 }
 
 pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
-    // Checks the output's extension before any work.
+    // Checks the output's and the preview's extensions before any work.
     FileKind::of(&args.out)?;
+    if let Some(p) = &args.preview {
+        crate::render::ImageKind::of(p)?;
+    }
     let emotion = args
         .emotion
         .clone()
@@ -103,6 +110,13 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
         eprintln!("warning: {w}");
     }
     write_clip(&args.out, &out)?;
+    if let Some(p) = &args.preview {
+        let r = crate::render::write_input_output_preview(&clip, &out, p, None)?;
+        eprintln!(
+            "preview: {} ({}x{}, {} frames at {:.1} fps)",
+            r.path, r.width, r.height, r.frames, r.fps
+        );
+    }
     for b in &report.bodies {
         let detected = b
             .detected

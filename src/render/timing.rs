@@ -53,6 +53,9 @@ pub fn playback_fps(rate_hz: f64, requested: Option<f64>) -> Result<f64, RenderE
     }
 }
 
+/// How far (in frames) a clip's end may fall short of a frame time and still get it.
+const FRAME_TOLERANCE: f64 = 0.01;
+
 impl Schedule {
     /// The frames of a `duration_s` long animation at `fps`: one frame at every 1/fps from
     /// 0 through the duration (at least one frame).
@@ -62,7 +65,9 @@ impl Schedule {
         } else {
             0.0
         };
-        let n = (duration_s * fps + 1e-6).floor() as usize + 1;
+        // Timestamps are whole µs and BVH frame times are rounded (0.0333333 s), so a clip's
+        // last frame can sit a few µs short of k/fps: allow 1 % of a frame.
+        let n = (duration_s * fps + FRAME_TOLERANCE).floor() as usize + 1;
         let cs = |i: usize| (100.0 * i as f64 / fps).round() as i64;
         Schedule {
             fps,
@@ -122,7 +127,7 @@ mod tests {
         #[test]
         fn delays_keep_real_time(duration in 0.0f64..60.0, fps in 0.5f64..=MAX_GIF_FPS) {
             let s = Schedule::new(duration, fps);
-            proptest::prop_assert_eq!(s.len(), (duration * fps + 1e-6).floor() as usize + 1);
+            proptest::prop_assert_eq!(s.len(), (duration * fps + FRAME_TOLERANCE).floor() as usize + 1);
             let mut played = 0u64;
             for (i, &d) in s.delays_cs.iter().enumerate() {
                 proptest::prop_assert!(d >= 2);
