@@ -968,7 +968,9 @@ mod tests {
         assert!(report.warnings.is_empty(), "{:?}", report.warnings);
         let s = &clip.skeleton;
         assert_eq!(s.len(), 27);
-        assert_eq!(s.kinect_index(KinectJoint::Head), s.index_of("Head_End"));
+        assert_eq!(s.kinect_index(KinectJoint::Neck), s.index_of("Head"));
+        // End Sites are not mapped (their length differs between neutral and styled clips).
+        assert_eq!(s.kinect_index(KinectJoint::Head), None);
         assert_eq!(s.kinect_index(KinectJoint::SpineBase), s.index_of("Hips"));
         let hips = clip.frames[0].bodies[0].joints[s.index_of("Hips").unwrap()].position;
         assert!((hips.y - 0.939915).abs() < 1e-9, "{hips}");
