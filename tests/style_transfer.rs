@@ -393,8 +393,10 @@ fn bone_lengths_after_transfer_equal_the_inputs() {
         TransferMode::Ratio,
     ] {
         let (out, report) = stylize_clip(&clip, &m, &options(mode, 1.5)).unwrap();
+        // The model has no HandTipLeft: it takes its nearest modelled ancestor's
+        // (HandLeft's) change instead of following rigidly.
         assert!(
-            report.bodies[0]
+            !report.bodies[0]
                 .following_joints
                 .contains(&"HandTipLeft".to_string())
         );

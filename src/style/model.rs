@@ -193,6 +193,22 @@ impl ClassModel {
     pub fn channel(&self, joint: KinectJoint, axis: Axis) -> Option<&ChannelModel> {
         self.joints[joint.index()].as_ref().map(|j| j.axis(axis))
     }
+
+    /// The channel of `joint`, or, when the model has none for it, that of its nearest
+    /// Kinect ancestor that has one. The training data may lack extremities (the Bandai
+    /// models have no head top and no hand ends: their End Sites are unreliable), while
+    /// an input has them (Kinect's Head and HandLeft, NiTE2's hands): an extremity moves
+    /// with the joint it hangs from, so it takes that joint's change.
+    pub fn channel_or_ancestor(&self, joint: KinectJoint, axis: Axis) -> Option<&ChannelModel> {
+        let mut k = Some(joint);
+        while let Some(j) = k {
+            if let Some(c) = self.channel(j, axis) {
+                return Some(c);
+            }
+            k = j.parent();
+        }
+        None
+    }
 }
 
 /// One training pair, as recorded in a model's provenance.
@@ -628,7 +644,7 @@ impl StyleModel {
         let mut channels = Vec::with_capacity(KINECT_JOINT_COUNT * 3);
         for k in KinectJoint::ALL {
             for axis in Axis::ALL {
-                channels.push(match cm.channel(k, axis) {
+                channels.push(match cm.channel_or_ancestor(k, axis) {
                     Some(c) => {
                         let mut r = ResampledChannel {
                             delta: vec![0.0; bins],
