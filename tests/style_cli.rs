@@ -124,9 +124,15 @@ fn stylize_refuses_bad_input_with_clear_messages() {
     let o = run(&[&"stylize", &walk, &"--emotion", &"angry", &"--out", &bvh]);
     assert!(o.status.success(), "{}", stderr(&o));
     let (back, _) = moodcast::formats::read_clip(&bvh, &Default::default()).unwrap();
-    let hips = back.skeleton.kinect_index(moodcast::skeleton::KinectJoint::SpineBase).unwrap();
+    let hips = back
+        .skeleton
+        .kinect_index(moodcast::skeleton::KinectJoint::SpineBase)
+        .unwrap();
     let height = back.frames[0].bodies[0].joints[hips].position.y;
-    assert!((0.7..1.2).contains(&height), "hips {height} m above the floor");
+    assert!(
+        (0.7..1.2).contains(&height),
+        "hips {height} m above the floor"
+    );
     // Intensity out of range.
     let o = run(&[
         &"stylize",
