@@ -4,8 +4,10 @@ use crate::config::Config;
 use crate::formats::{read_clip, write_clip};
 use std::path::PathBuf;
 
-/// Convert a motion file: .bvh, Kinect v2 .csv or .mcr in; .mcr (moodcast recording),
-/// .csv (wide export: time_s, body, <Joint>.x/y/z ...) or .bvh out, chosen by extension.
+/// Convert a motion file to a recording, a CSV or a BVH.
+///
+/// Reads .bvh, Kinect v2 .csv or .mcr; writes .mcr (moodcast recording), .csv (wide
+/// export: time_s, body, <Joint>.x/y/z ...) or .bvh (retargeted rig), by extension.
 ///
 /// Example: `moodcast convert fixtures/bandai-namco/dataset-1_bow_normal_001.bvh bow.mcr`
 #[derive(Debug, clap::Args)]

@@ -11,8 +11,10 @@ use anyhow::Context;
 use serde::Serialize;
 use std::path::PathBuf;
 
-/// Show what a motion file holds: skeleton and joints, rate, frames, duration, bodies,
-/// gaps (dropped frames), tracking quality.
+/// Show what a motion file holds.
+///
+/// Skeleton and joints, the map onto Kinect v2, rate, frames, duration, bodies, gaps
+/// (dropped frames), tracking quality, the action's period and body-part class.
 ///
 /// Example: `moodcast inspect fixtures/kinect-v2/Ges01_wavehand.csv`
 #[derive(Debug, clap::Args)]

@@ -7,16 +7,19 @@ use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
 // Subcommand modules (one per file).
+pub mod convert;
+pub mod devices;
 pub mod evaluate;
 pub mod extend;
 pub mod features;
-pub mod learn;
-pub mod stylize;
-pub mod convert;
 pub mod inspect;
-pub mod stream;
+pub mod learn;
 pub mod plot;
+pub mod record;
 pub mod render;
+pub mod stream;
+pub mod stream_fidelity;
+pub mod stylize;
 // [cli-modules]
 
 /// moodcast adds emotion to human motion while it happens.
@@ -29,47 +32,47 @@ pub mod render;
 /// With no subcommand, moodcast streams the bundled recording to 127.0.0.1:9000 in its
 /// native OSC schema (try `oscdump 9000` in another terminal).
 #[derive(Debug, Parser)]
-#[command(name = "moodcast", version, about, long_about, propagate_version = true)]
+#[command(
+    name = "moodcast",
+    version,
+    about,
+    long_about,
+    propagate_version = true
+)]
 pub struct Cli {
     /// Configuration file (TOML); default: the built-in config/default.toml.
-    #[arg(long, global = true, value_name = "FILE")]
+    #[arg(long, global = true, value_name = "FILE", display_order = 1000)]
     pub config: Option<PathBuf>,
 
     /// More log output (-v: debug, -vv: trace). RUST_LOG overrides.
-    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    #[arg(short, long, global = true, action = clap::ArgAction::Count, display_order = 1001)]
     pub verbose: u8,
 
     /// Only warnings and errors.
-    #[arg(short, long, global = true)]
+    #[arg(short, long, global = true, display_order = 1002)]
     pub quiet: bool,
 
     #[command(subcommand)]
     pub command: Option<Command>,
 }
 
-/// The subcommands.
+/// The subcommands, live ones first. Each one's help text is its `Args` struct's doc
+/// comment (with examples), so the variants carry none.
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Measure style transfer on actions left out of learning (leave-one-action-out).
-    Evaluate(evaluate::Args),
-    /// Loop a cyclic action (walk, wave) to any length with a cross-faded seam.
-    Extend(extend::Args),
-    /// Print the kinematic emotion cues of a clip (speed, elbow angles, head tilt, ...).
-    Features(features::Args),
-    /// Learn a style model from pairs of clips (styled and neutral, same action).
-    Learn(learn::Args),
-    /// Add an emotion (or any learned style) to a recorded clip.
-    Stylize(stylize::Args),
-    /// Stream skeletons to OSC targets, stylized on the way (the default command).
     Stream(stream::StreamArgs),
-    /// Show what a motion file holds.
-    Inspect(inspect::InspectArgs),
-    /// Convert a motion file (.bvh, .csv, .mcr) to .mcr, .csv or .bvh.
-    Convert(convert::ConvertArgs),
-    /// Render clips as stick figures side by side (animated GIF or PNG contact sheet).
+    Record(record::Args),
+    Devices(devices::Args),
+    Stylize(stylize::Args),
+    Learn(learn::Args),
+    Extend(extend::Args),
+    Features(features::Args),
+    Evaluate(evaluate::Args),
+    StreamFidelity(stream_fidelity::Args),
     Render(render::Args),
-    /// Plot spectra, style models and kinematic cues (PNG).
     Plot(plot::Args),
+    Inspect(inspect::InspectArgs),
+    Convert(convert::ConvertArgs),
     // [cli-commands]
 }
 
@@ -88,6 +91,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Convert(args) => convert::run(args, &config),
         Command::Render(args) => render::run(args, &config),
         Command::Plot(args) => plot::run(args, &config),
+        Command::Devices(args) => devices::run(args, &config),
+        Command::Record(args) => record::run(args, &config),
+        Command::StreamFidelity(args) => stream_fidelity::run(args, &config),
         // [cli-dispatch]
     }
 }
