@@ -12,7 +12,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-/// Stream skeletons to OSC targets, stylized on the way.
+/// Stream skeletons to OSC targets (the live style stage comes with issue 4).
 ///
 /// The source is a recorded file (.bvh, Kinect v2 .csv, .mcr) replayed at its own pace, a
 /// Kinect (`kinect`, OpenNI2 + NiTE2), or another tracker's OSC output (`osc:PORT`).
@@ -21,7 +21,7 @@ use std::time::Duration;
 ///
 /// Examples:
 ///   moodcast stream
-///   moodcast stream --source fixtures/bandai-namco/dataset-1_walk-left_normal_001.bvh --loop --emotion angry
+///   moodcast stream --source fixtures/bandai-namco/dataset-1_walk-left_normal_001.bvh --loop
 ///   moodcast stream --source kinect --osc 127.0.0.1:39539,vmc --osc 127.0.0.1:7110,osceleton
 ///   moodcast stream --speed 0 --out stylized.mcr --stats-json stats.json
 #[derive(Debug, Default, clap::Args)]
