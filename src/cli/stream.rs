@@ -12,7 +12,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-/// Stream skeletons to OSC targets (the live style stage comes with issue 4).
+/// Stream skeletons to OSC targets, live.
 ///
 /// The source is a recorded file (.bvh, Kinect v2 .csv, .mcr) replayed at its own pace, a
 /// Kinect (`kinect`, OpenNI2 + NiTE2), or another tracker's OSC output (`osc:PORT`).
