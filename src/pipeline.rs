@@ -22,7 +22,7 @@ use crate::formats::FormatError;
 use crate::sink::{Sink, SinkStats};
 use crate::skeleton::{CaptureStamp, Frame, Skeleton};
 use crate::telemetry::{Telemetry, TelemetrySnapshot, human_us};
-use crossbeam_channel::{Receiver, Sender, TrySendError, bounded};
+use crossbeam_channel::{Receiver, SendTimeoutError, Sender, TrySendError, bounded};
 use serde::{Deserialize, Serialize};
 use std::io::IsTerminal;
 use std::sync::Arc;
@@ -247,7 +247,8 @@ impl Summary {
 
 /// Pushes a frame into a bounded queue: blocking (backpressure) or dropping the oldest
 /// queued frame (counted in `dropped`, recycled into `pool`). False when the receiving
-/// side has gone.
+/// side has gone or, while blocked, when `stop` is set (the consumer may have ended: this
+/// side holds a receiver clone for dropping, so the channel never disconnects by itself).
 fn push(
     frame: Frame,
     tx: &Sender<Frame>,
@@ -255,9 +256,22 @@ fn push(
     drop_oldest: bool,
     dropped: &std::sync::atomic::AtomicU64,
     pool: &Sender<Frame>,
+    stop: &AtomicBool,
 ) -> bool {
     if !drop_oldest {
-        return tx.send(frame).is_ok();
+        let mut frame = frame;
+        loop {
+            match tx.send_timeout(frame, Duration::from_millis(20)) {
+                Ok(()) => return true,
+                Err(SendTimeoutError::Disconnected(_)) => return false,
+                Err(SendTimeoutError::Timeout(f)) => {
+                    if stop.load(Relaxed) {
+                        return false;
+                    }
+                    frame = f;
+                }
+            }
+        }
     }
     match tx.try_send(frame) {
         Ok(()) => true,
@@ -332,7 +346,15 @@ pub fn run(
                         if let Some(w) = raw_writer.as_mut() {
                             w(&frame)?;
                         }
-                        if !push(frame, &tx, &oldest, live, &t.dropped_capture, &pool_tx) {
+                        if !push(
+                            frame,
+                            &tx,
+                            &oldest,
+                            live,
+                            &t.dropped_capture,
+                            &pool_tx,
+                            stop,
+                        ) {
                             return Ok(());
                         }
                     }
@@ -366,7 +388,15 @@ pub fn run(
                             }
                             last_style = Some(style);
                         }
-                        if !push(frame, &tx, &oldest, live, &t.dropped_process, &pool_tx) {
+                        if !push(
+                            frame,
+                            &tx,
+                            &oldest,
+                            live,
+                            &t.dropped_process,
+                            &pool_tx,
+                            stop,
+                        ) {
                             break;
                         }
                     }

@@ -1,4 +1,7 @@
-//! After the spectral stage: bone lengths, filters, positions to rotations.
+//! After the spectral stage: bone lengths, positions to rotations.
+
+pub mod bones;
+pub mod retarget;
 
 use crate::config::KeyError;
 use serde::{Deserialize, Serialize};

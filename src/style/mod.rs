@@ -2,14 +2,14 @@
 
 pub mod classes;
 pub mod evaluate;
-pub mod model;
 pub mod features;
 pub mod learn;
+pub mod model;
 pub mod period;
 pub mod spectrum;
-pub mod stream;
 pub mod tracks;
 pub mod transfer;
+
 use crate::config::KeyError;
 use serde::{Deserialize, Serialize};
 
@@ -29,9 +29,6 @@ pub struct StyleConfig {
     pub window_s: f64,
     /// Streaming algorithmic latency d, frames (output tap N-1-d).
     pub latency_frames: usize,
-    /// Streaming analysis window: `mirror` (the window and its time reverse), `hann`
-    /// (compensated at the tap) or `rectangular` (see `style::stream::window`).
-    pub analysis_window: String,
     /// Cross-fade time for emotion and intensity changes while streaming, seconds.
     pub crossfade_s: f64,
     /// A body unseen for this long releases its state, seconds.
@@ -46,7 +43,6 @@ impl Default for StyleConfig {
             mode: "default".into(),
             window_s: 2.0,
             latency_frames: 4,
-            analysis_window: "mirror".into(),
             crossfade_s: 0.5,
             body_timeout_s: 1.0,
         }
@@ -56,13 +52,25 @@ impl Default for StyleConfig {
 impl StyleConfig {
     pub(crate) fn validate(&self) -> Result<(), KeyError> {
         if !(self.intensity.is_finite() && (0.0..=2.0).contains(&self.intensity)) {
-            return Err(KeyError::new("style.intensity", self.intensity, "a number in 0..=2"));
+            return Err(KeyError::new(
+                "style.intensity",
+                self.intensity,
+                "a number in 0..=2",
+            ));
         }
         if !matches!(self.mode.as_str(), "default" | "thesis" | "ratio") {
-            return Err(KeyError::new("style.mode", format!("{:?}", self.mode), "one of default, thesis, ratio"));
+            return Err(KeyError::new(
+                "style.mode",
+                format!("{:?}", self.mode),
+                "one of default, thesis, ratio",
+            ));
         }
         if !(self.window_s.is_finite() && (0.2..=20.0).contains(&self.window_s)) {
-            return Err(KeyError::new("style.window_s", self.window_s, "seconds in 0.2..=20"));
+            return Err(KeyError::new(
+                "style.window_s",
+                self.window_s,
+                "seconds in 0.2..=20",
+            ));
         }
         if self.latency_frames > 600 {
             return Err(KeyError::new(
@@ -71,18 +79,19 @@ impl StyleConfig {
                 "frames below the window length (window_s x rate; 0..=600)",
             ));
         }
-        if stream::window::AnalysisWindow::from_name(&self.analysis_window).is_none() {
+        if !(self.crossfade_s.is_finite() && self.crossfade_s >= 0.0) {
             return Err(KeyError::new(
-                "style.analysis_window",
-                format!("{:?}", self.analysis_window),
-                "one of mirror, hann, rectangular",
+                "style.crossfade_s",
+                self.crossfade_s,
+                "seconds >= 0",
             ));
         }
-        if !(self.crossfade_s.is_finite() && self.crossfade_s >= 0.0) {
-            return Err(KeyError::new("style.crossfade_s", self.crossfade_s, "seconds >= 0"));
-        }
         if !(self.body_timeout_s.is_finite() && self.body_timeout_s > 0.0) {
-            return Err(KeyError::new("style.body_timeout_s", self.body_timeout_s, "seconds > 0"));
+            return Err(KeyError::new(
+                "style.body_timeout_s",
+                self.body_timeout_s,
+                "seconds > 0",
+            ));
         }
         Ok(())
     }
