@@ -310,8 +310,17 @@ fn ten_thousand_malformed_datagrams_are_dropped_and_counted() {
             }))
             .unwrap()
         };
+        // 3,000 nested bundles around a valid joint: rosc would recurse 3,000 deep.
+        let mut deep = valid.clone();
+        for _ in 0..3000 {
+            let mut b = b"#bundle\0".to_vec();
+            b.extend_from_slice(&[0, 0, 0, 0, 0, 0, 0, 1]);
+            b.extend_from_slice(&(deep.len() as u32).to_be_bytes());
+            b.extend_from_slice(&deep);
+            deep = b;
+        }
         for i in 0..10_000u32 {
-            let datagram: Vec<u8> = match i % 6 {
+            let datagram: Vec<u8> = match i % 7 {
                 // Random bytes that are neither a message ('/') nor a bundle ('#').
                 0 => {
                     let n = 1 + (next() % 200) as usize;
@@ -341,6 +350,8 @@ fn ten_thousand_malformed_datagrams_are_dropped_and_counted() {
                     v.extend_from_slice(&[0x7f, 0xff, 0xff, 0xff, b'/', b'j']);
                     v
                 }
+                // Bundles nested 3,000 deep (60 kB).
+                6 => deep.clone(),
                 // KinectV2-OSC address with a body id that is not a number.
                 _ => rosc::encoder::encode(&rosc::OscPacket::Message(rosc::OscMessage {
                     addr: "/bodies/abc/joints/Head".into(),
@@ -353,7 +364,7 @@ fn ten_thousand_malformed_datagrams_are_dropped_and_counted() {
                 .unwrap(),
             };
             socket.send_to(&datagram, addr).unwrap();
-            if i % 50 == 49 {
+            if i % 50 == 49 || datagram.len() > 1500 {
                 // Keep within the receive buffer: a UDP flood beyond it is dropped by
                 // the kernel, before moodcast could count it.
                 std::thread::sleep(Duration::from_millis(2));

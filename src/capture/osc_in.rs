@@ -56,6 +56,11 @@ const POLL: Duration = Duration::from_millis(50);
 /// At most this many bodies per frame (more are dropped and counted as malformed).
 pub const MAX_BODIES: usize = 16;
 
+/// Deepest bundle nesting accepted, bundles (a bundle inside a bundle is depth 2). The
+/// check ([`nesting_ok`]) runs before decoding: `rosc` decodes nested bundles by
+/// recursion, so a datagram of thousands of nested bundles would exhaust its stack.
+pub const MAX_BUNDLE_DEPTH: usize = 8;
+
 /// Completed frames waiting to be taken; the oldest is dropped (and counted) beyond this.
 const READY_FRAMES: usize = 8;
 
@@ -186,9 +191,27 @@ impl OscSource {
         self.events.drain(..)
     }
 
+    /// Handles `bytes` as if they had arrived as one datagram now (for fuzzing and tests:
+    /// the same path as the socket's). Datagrams longer than the receive buffer (64 KiB)
+    /// are cut to it, as the socket would.
+    pub fn handle_bytes(&mut self, bytes: &[u8]) {
+        let len = bytes.len().min(self.buf.len());
+        self.buf[..len].copy_from_slice(&bytes[..len]);
+        self.handle_datagram(len, Instant::now());
+    }
+
+    /// Completed frames waiting to be taken (for fuzzing and tests).
+    pub fn ready_frames(&self) -> usize {
+        self.ready.len()
+    }
+
     /// Decodes one datagram received at `now` and assembles frames from it.
     fn handle_datagram(&mut self, len: usize, now: Instant) {
         self.stats.datagrams += 1;
+        if !nesting_ok(&self.buf[..len]) {
+            self.stats.malformed += 1;
+            return;
+        }
         let packet = match rosc::decoder::decode_udp(&self.buf[..len]) {
             // One datagram is one packet: bytes left over mean a bundle element ran past
             // the end (rosc stops there and keeps what it read).
@@ -211,7 +234,9 @@ impl OscSource {
                 self.handle_message(m, now);
             }
             OscPacket::Bundle(b) => {
-                if depth > 8 {
+                // Unreachable after `nesting_ok`; kept so that this recursion is bounded
+                // on its own.
+                if depth >= MAX_BUNDLE_DEPTH {
                     self.stats.malformed += 1;
                     return;
                 }
@@ -636,6 +661,47 @@ impl Source for OscSource {
     }
 }
 
+/// True when no bundle in `bytes` is nested deeper than [`MAX_BUNDLE_DEPTH`]. Walks the
+/// OSC bundle structure (`#bundle\0`, an 8-byte timetag, then big-endian `u32` size +
+/// element pairs) with one cursor per open bundle: no recursion and no allocation. An
+/// element whose size runs past its bundle ends the walk of that bundle (the decoder
+/// then rejects the datagram).
+pub fn nesting_ok(bytes: &[u8]) -> bool {
+    const TAG: &[u8] = b"#bundle\0";
+    const HEADER: usize = 16;
+    if !bytes.starts_with(TAG) {
+        return true;
+    }
+    // (next element, end) of each open bundle, outermost first.
+    let mut open = [(0usize, 0usize); MAX_BUNDLE_DEPTH];
+    open[0] = (HEADER, bytes.len());
+    let mut depth = 1;
+    while depth > 0 {
+        let (pos, end) = open[depth - 1];
+        let Some(size) = bytes
+            .get(pos..pos + 4)
+            .filter(|_| pos + 4 <= end)
+            .map(|b| u32::from_be_bytes([b[0], b[1], b[2], b[3]]) as usize)
+        else {
+            depth -= 1;
+            continue;
+        };
+        let Some(element_end) = (pos + 4).checked_add(size).filter(|e| *e <= end) else {
+            depth -= 1;
+            continue;
+        };
+        open[depth - 1].0 = element_end;
+        if bytes[pos + 4..element_end].starts_with(TAG) {
+            if depth >= MAX_BUNDLE_DEPTH {
+                return false;
+            }
+            open[depth] = (pos + 4 + HEADER, element_end);
+            depth += 1;
+        }
+    }
+    true
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -867,6 +933,44 @@ mod tests {
         );
         src.handle_packet(joint_msg("head", 1, 0.2), t, 0);
         assert!(src.covers_expected());
+    }
+
+    /// `inner` wrapped in `levels` bundles.
+    fn nested(inner: Vec<u8>, levels: usize) -> Vec<u8> {
+        let mut bytes = inner;
+        for _ in 0..levels {
+            let mut b = b"#bundle\0".to_vec();
+            b.extend_from_slice(&[0, 0, 0, 0, 0, 0, 0, 1]);
+            b.extend_from_slice(&(bytes.len() as u32).to_be_bytes());
+            b.extend_from_slice(&bytes);
+            bytes = b;
+        }
+        bytes
+    }
+
+    #[test]
+    fn deeply_nested_bundles_are_counted_malformed_before_decoding() {
+        let joint = rosc::encoder::encode(&joint_msg("head", 1, 0.1)).unwrap();
+        // 3,000 levels would overflow rosc's recursive decoder: refused unread.
+        let deep = nested(joint.clone(), 3000);
+        assert!(!nesting_ok(&deep));
+        let mut src = source();
+        src.buf[..deep.len()].copy_from_slice(&deep);
+        src.handle_datagram(deep.len(), Instant::now());
+        assert_eq!((src.stats.malformed, src.stats.messages), (1, 0));
+        // The deepest accepted nesting still decodes; one more level does not.
+        let ok = nested(joint.clone(), MAX_BUNDLE_DEPTH);
+        assert!(nesting_ok(&ok));
+        assert!(!nesting_ok(&nested(joint.clone(), MAX_BUNDLE_DEPTH + 1)));
+        src.buf[..ok.len()].copy_from_slice(&ok);
+        src.handle_datagram(ok.len(), Instant::now());
+        assert_eq!((src.stats.malformed, src.stats.messages), (1, 1));
+        // Sizes that run past the end stop the walk (the decoder rejects them).
+        let mut cut = nested(joint, 2);
+        cut.truncate(cut.len() - 3);
+        assert!(nesting_ok(&cut));
+        assert!(nesting_ok(b"#bundle\0"));
+        assert!(nesting_ok(b""));
     }
 
     proptest! {
