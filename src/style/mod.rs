@@ -3,6 +3,7 @@
 pub mod classes;
 pub mod evaluate;
 pub mod features;
+pub mod follow;
 pub mod learn;
 pub mod model;
 pub mod period;

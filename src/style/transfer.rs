@@ -30,11 +30,12 @@
 //!   none; DC as in `default`.
 
 use super::classes::{BodyClass, ClassThresholds, Classification};
+use super::follow::{Follow, follow_plan};
 use super::model::{Axis, ModelError, ResampledChannel, StyleModel, body_size_m};
 use super::spectrum::{FftPlan, SpectrumError, amplitude_scale, polar_bin};
 use super::tracks::{LocalTracks, TrackError};
 use crate::post::bones::BoneRestorer;
-use crate::skeleton::{Clip, KinectJoint, Skeleton, StyleTag};
+use crate::skeleton::{Clip, KinectJoint, StyleTag};
 use glam::DVec3;
 use realfft::num_complex::Complex64;
 use std::sync::Arc;
@@ -283,65 +284,6 @@ pub enum TransferError {
     Spectrum(#[from] SpectrumError),
     #[error("bone restoration: {0}")]
     Bones(#[from] crate::post::bones::BoneError),
-}
-
-/// How a joint that is not transformed itself moves.
-#[derive(Debug, Clone, PartialEq)]
-enum Follow {
-    /// Transformed itself.
-    Styled,
-    /// Passes through (above the pelvis, or nothing styled around it).
-    Still,
-    /// The mean displacement of these styled joints.
-    Mean(Vec<usize>),
-}
-
-fn follow_plan(sk: &Skeleton, styled: &[bool]) -> Vec<Follow> {
-    let n = sk.len();
-    let mut children = vec![Vec::new(); n];
-    for (p, c) in sk.bones() {
-        children[p].push(c);
-    }
-    let mut above_pelvis = vec![false; n];
-    if let Some(p) = sk.kinect_index(KinectJoint::SpineBase) {
-        let mut cur = sk.joints()[p].parent;
-        while let Some(c) = cur {
-            above_pelvis[c] = true;
-            cur = sk.joints()[c].parent;
-        }
-    }
-    (0..n)
-        .map(|j| {
-            if styled[j] {
-                return Follow::Styled;
-            }
-            if above_pelvis[j] {
-                return Follow::Still;
-            }
-            let mut from = Vec::new();
-            let mut cur = sk.joints()[j].parent;
-            while let Some(a) = cur {
-                if styled[a] {
-                    from.push(a);
-                    break;
-                }
-                cur = sk.joints()[a].parent;
-            }
-            let mut stack = children[j].clone();
-            while let Some(c) = stack.pop() {
-                if styled[c] {
-                    from.push(c);
-                } else {
-                    stack.extend(children[c].iter().copied());
-                }
-            }
-            if from.is_empty() {
-                Follow::Still
-            } else {
-                Follow::Mean(from)
-            }
-        })
-        .collect()
 }
 
 /// Stylizes every body of `clip` with `model`. The output keeps the input's skeleton,
