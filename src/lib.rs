@@ -20,6 +20,7 @@
 pub mod capture;
 pub mod cli;
 pub mod config;
+pub mod control;
 pub mod formats;
 pub mod pipeline;
 pub mod post;

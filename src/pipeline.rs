@@ -199,8 +199,8 @@ impl Summary {
         let mut s = format!(
             "{} frames captured, {} processed, {} sent ({} body-frames, up to {} bodies) in {:.2} s ({:.1} frames/s)\n\
              dropped: {} at capture -> process, {} at process -> send\n\
-             stage: {} (algorithmic delay {} frames = {:.0} ms at {:.1} Hz)\n\
-             capture -> send latency: p50 {}, p99 {}, max {} (beyond the algorithmic delay)",
+             stage: {}\n\
+             capture -> send latency: p50 {}, p99 {}, max {}, beyond the algorithmic delay of {} frames = {:.0} ms at {:.1} Hz",
             t.captured,
             t.processed,
             t.sent,
@@ -215,6 +215,9 @@ impl Summary {
             t.dropped_capture,
             t.dropped_process,
             self.stage,
+            human_us(t.latency.p50_us),
+            human_us(t.latency.p99_us),
+            human_us(t.latency.max_us),
             self.algorithmic_latency_frames,
             if self.nominal_rate_hz > 0.0 {
                 self.algorithmic_latency_frames as f64 * 1e3 / self.nominal_rate_hz
@@ -222,10 +225,23 @@ impl Summary {
                 0.0
             },
             self.nominal_rate_hz,
-            human_us(t.latency.p50_us),
-            human_us(t.latency.p99_us),
-            human_us(t.latency.max_us),
         );
+        if t.bodies_started + t.bodies_released + t.bodies_rejected + t.joints_held > 0 {
+            s.push_str(&format!(
+                "\nstyle stage: {} bodies started, {} released, {} body-frames rejected; {} joint samples held (unreliable), {} frames with unreliable joints",
+                t.bodies_started,
+                t.bodies_released,
+                t.bodies_rejected,
+                t.joints_held,
+                t.frames_with_bad_joints,
+            ));
+        }
+        if t.control_applied + t.control_malformed + t.control_rejected + t.control_dropped > 0 {
+            s.push_str(&format!(
+                "\ncontrol: {} commands applied, {} malformed datagrams dropped, {} rejected, {} dropped (queue full)",
+                t.control_applied, t.control_malformed, t.control_rejected, t.control_dropped,
+            ));
+        }
         for sk in &self.sinks {
             s.push_str(&format!(
                 "\n-> {}: {} frames, {} datagrams, {} bytes, {} send errors{}",
@@ -367,7 +383,9 @@ pub fn run(
             std::thread::Builder::new()
                 .name("moodcast-process".into())
                 .spawn_scoped(scope, move || {
-                    let mut last_style: Option<(Option<Arc<str>>, f32)> = None;
+                    // The label shows the intensity to 2 decimals: it is rewritten (in
+                    // place, no allocation once long enough) only when that changes.
+                    let mut last_style: Option<(Option<Arc<str>>, i32)> = None;
                     for mut frame in rx.iter() {
                         if let Some(c) = &controls {
                             while let Ok(cmd) = c.try_recv() {
@@ -378,12 +396,17 @@ pub fn run(
                         stage.process(&mut frame);
                         t.process_time.record(t0.elapsed());
                         t.processed.fetch_add(1, Relaxed);
-                        let style = (frame.style.emotion.clone(), frame.style.intensity);
+                        let style = (
+                            frame.style.emotion.clone(),
+                            (frame.style.intensity * 100.0).round() as i32,
+                        );
                         if last_style.as_ref() != Some(&style) {
                             if let Ok(mut s) = t.style_label.lock() {
-                                *s = match &style.0 {
-                                    Some(e) => format!("{e} {:.2}", style.1),
-                                    None => stage.describe(),
+                                use std::fmt::Write;
+                                s.clear();
+                                let _ = match &style.0 {
+                                    Some(e) => write!(s, "{e} {:.2}", style.1 as f32 / 100.0),
+                                    None => s.write_str(&stage.describe()),
                                 };
                             }
                             last_style = Some(style);
@@ -409,6 +432,7 @@ pub fn run(
             let output_writer = &mut output_writer;
             let skeleton = &skeleton;
             let done = &sinks_done;
+            let caller = std::thread::current();
             std::thread::Builder::new()
                 .name("moodcast-sink".into())
                 .spawn_scoped(scope, move || -> Result<(), PipelineError> {
@@ -433,6 +457,8 @@ pub fn run(
                     if result.is_err() {
                         stop.store(true, Relaxed);
                     }
+                    // The calling thread waits in `park_timeout`: wake it now.
+                    caller.unpark();
                     result
                 })
                 .expect("spawning the sink thread")
@@ -440,11 +466,18 @@ pub fn run(
 
         // The calling thread prints the status line until the sinks are done.
         let tty = std::io::stderr().is_terminal();
+        let delay_ms = if nominal_rate_hz > 0.0 {
+            latency_frames as f64 * 1e3 / nominal_rate_hz
+        } else {
+            0.0
+        };
         let mut last_status = Instant::now();
         let mut last_sent = 0u64;
         let mut printed = false;
         while !sinks_done.load(Relaxed) {
-            std::thread::sleep(Duration::from_millis(20));
+            // Woken early by the sink thread when it ends (spurious wake-ups only mean
+            // one more look at the flag).
+            std::thread::park_timeout(Duration::from_millis(20));
             if let Some(every) = options.status_interval
                 && last_status.elapsed() >= every
             {
@@ -452,7 +485,7 @@ pub fn run(
                 let rate = (snap.sent - last_sent) as f64 / last_status.elapsed().as_secs_f64();
                 last_sent = snap.sent;
                 last_status = Instant::now();
-                let line = status_line(&snap, rate, &t.style());
+                let line = status_line(&snap, rate, delay_ms, &t.style());
                 if tty {
                     eprint!("\r\x1b[2K{line}");
                     printed = true;
@@ -495,10 +528,12 @@ pub fn run(
     })
 }
 
-/// One status line: frames, rate, bodies, drops, latency, style.
-pub fn status_line(s: &TelemetrySnapshot, rate: f64, style: &str) -> String {
+/// One status line: frames, rate, bodies, drops (capture -> process + process -> send),
+/// capture-to-send latency beyond the algorithmic delay, the delay itself
+/// (`delay_ms`), and the style.
+pub fn status_line(s: &TelemetrySnapshot, rate: f64, delay_ms: f64, style: &str) -> String {
     format!(
-        "moodcast: {} frames  {:.1} fps  bodies {}  drops {}+{}  latency p50 {} p99 {}  style {}",
+        "moodcast: {} frames  {:.1} fps  bodies {}  drops {}+{}  latency p50 {} p99 {} max {} + d {:.0} ms  style {}",
         s.sent,
         rate,
         s.bodies_now,
@@ -506,6 +541,8 @@ pub fn status_line(s: &TelemetrySnapshot, rate: f64, style: &str) -> String {
         s.dropped_process,
         human_us(s.latency.p50_us),
         human_us(s.latency.p99_us),
+        human_us(s.latency.max_us),
+        delay_ms,
         style
     )
 }

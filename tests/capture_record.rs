@@ -1,6 +1,9 @@
 //! `moodcast record`: the real binary recording live sessions to `.mcr`, including a
 //! SIGKILL in the middle of one.
 
+mod cli_support;
+use cli_support::moodcast;
+
 #[cfg(feature = "kinect")]
 mod nite_double;
 
@@ -14,10 +17,6 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
-
-fn moodcast() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_moodcast"))
-}
 
 fn free_udp_port() -> u16 {
     UdpSocket::bind("127.0.0.1:0")
@@ -295,6 +294,8 @@ fn a_kinect_session_through_the_nite2_double_is_recorded_raw_and_stylized() {
             "--source",
             "kinect",
             "--stylized",
+            "--emotion",
+            "angry",
             "--duration",
             "1.5",
             "--out",
@@ -327,5 +328,30 @@ fn a_kinect_session_through_the_nite2_double_is_recorded_raw_and_stylized() {
         &ReadOptions::default(),
     )
     .unwrap();
+    assert_eq!(
+        stylized.skeleton.len(),
+        15,
+        "the stage runs on NiTE2's joints"
+    );
+    assert!(
+        err.contains("stylized output (angry 1.00") && err.contains("d = 4"),
+        "the streaming stage is named: {err}"
+    );
     assert!(!stylized.frames.is_empty());
+    // Angry changes the motion: some joint moves away from the raw joint of the frame d
+    // frames earlier (the stage shows the motion of d = 4 frames ago).
+    let d = 4;
+    let mut moved = 0.0f64;
+    for f in &stylized.frames {
+        let raw = clip.frames.iter().find(|r| r.seq + d == f.seq);
+        if let (Some(s), Some(r)) = (f.body(1), raw.and_then(|r| r.body(1))) {
+            for (a, b) in s.joints.iter().zip(&r.joints) {
+                moved = moved.max((a.position - b.position).length());
+            }
+        }
+    }
+    assert!(
+        moved > 1e-3,
+        "stylized joints differ from the raw ones by {moved} m"
+    );
 }

@@ -1,21 +1,12 @@
 //! Whole-command tests of `moodcast stream`: the real binary, a real UDP socket.
 
+mod cli_support;
+use cli_support::{fixture, moodcast};
+
 use std::net::UdpSocket;
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
-
-fn moodcast() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_moodcast"))
-}
-
-fn fixture(rel: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("fixtures")
-        .join(rel)
-        .display()
-        .to_string()
-}
 
 #[test]
 fn with_no_receiver_listening_stream_still_runs_to_the_end() {

@@ -2,23 +2,12 @@
 //! test has a binary of its own so that no other test competes with the receiving
 //! thread for the CPU (the kernel drops datagrams when a receive buffer overflows).
 
+mod cli_support;
+use cli_support::{fixture, moodcast};
+
 use rosc::{OscPacket, OscType};
 use std::net::UdpSocket;
-use std::path::Path;
-use std::process::Command;
 use std::time::{Duration, Instant};
-
-fn moodcast() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_moodcast"))
-}
-
-fn fixture(rel: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("fixtures")
-        .join(rel)
-        .display()
-        .to_string()
-}
 
 fn messages(packet: OscPacket, out: &mut Vec<rosc::OscMessage>) {
     match packet {
@@ -42,10 +31,41 @@ fn receive_all(sock: &UdpSocket, quiet: Duration, limit: Duration) -> Vec<Vec<u8
     out
 }
 
+/// A receiving socket on 127.0.0.1 with as large a receive buffer as the kernel allows
+/// (up to 8 MiB; `net.core.rmem_max` caps it), and that buffer's size, bytes.
+fn receiver() -> (UdpSocket, usize) {
+    use socket2::{Domain, Socket, Type};
+    let socket = Socket::new(Domain::IPV4, Type::DGRAM, None).unwrap();
+    let _ = socket.set_recv_buffer_size(8 << 20);
+    socket
+        .bind(
+            &"127.0.0.1:0"
+                .parse::<std::net::SocketAddr>()
+                .unwrap()
+                .into(),
+        )
+        .unwrap();
+    let size = socket.recv_buffer_size().unwrap_or(0);
+    (socket.into(), size)
+}
+
 #[test]
 fn every_frame_arrives_as_decodable_bundles_in_order_and_the_summary_matches() {
-    let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let (sock, buffer) = receiver();
     let port = sock.local_addr().unwrap().port();
+    // The whole fixture is 154 datagrams of about 1.4 kB, ~0.5 MB as the kernel counts
+    // a receive buffer: at speed 0 it all arrives within a few milliseconds, so a
+    // smaller buffer overflows whenever this thread is not scheduled in time (the
+    // kernel then drops datagrams before anyone could count them). With a capped
+    // buffer, replay at 8x instead (the frames then arrive over 0.65 s).
+    let speed = if buffer >= 1 << 20 {
+        "0"
+    } else {
+        eprintln!(
+            "receive buffer capped at {buffer} bytes (net.core.rmem_max): replaying at speed 8, not 0"
+        );
+        "8"
+    };
     let stats = tempfile::NamedTempFile::new().unwrap();
     let mut child = moodcast()
         .args([
@@ -53,7 +73,7 @@ fn every_frame_arrives_as_decodable_bundles_in_order_and_the_summary_matches() {
             "--source",
             &fixture("kinect-v2/Ges01_wavehand.csv"),
             "--speed",
-            "0",
+            speed,
             "--no-status",
         ])
         .args(["--osc", &format!("127.0.0.1:{port}")])

@@ -18,6 +18,7 @@ pub mod plot;
 pub mod record;
 pub mod render;
 pub mod stream;
+pub mod stream_fidelity;
 pub mod stylize;
 // [cli-modules]
 
@@ -67,6 +68,7 @@ pub enum Command {
     Extend(extend::Args),
     Features(features::Args),
     Evaluate(evaluate::Args),
+    StreamFidelity(stream_fidelity::Args),
     Render(render::Args),
     Plot(plot::Args),
     Inspect(inspect::InspectArgs),
@@ -91,6 +93,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Plot(args) => plot::run(args, &config),
         Command::Devices(args) => devices::run(args, &config),
         Command::Record(args) => record::run(args, &config),
+        Command::StreamFidelity(args) => stream_fidelity::run(args, &config),
         // [cli-dispatch]
     }
 }

@@ -127,9 +127,17 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
         .with_context(|| format!("opening the source `{spec}`"))?;
 
     let raw = recording_writer(&out, source.as_ref())?;
+    let telemetry = Arc::new(Telemetry::new());
     let (stage, output): (Box<dyn Stage>, Option<FrameWriter>) =
         if args.stylized || !args.osc.is_empty() {
-            let stage = super::stream::build_stage(&config)?;
+            let stage = super::stream::build_style_stage(
+                &config,
+                &source.skeleton(),
+                source.nominal_rate_hz(),
+                &telemetry,
+                false,
+            )?
+            .stage;
             let output = if args.stylized {
                 let path = stylized_path(&out);
                 let w = super::stream::output_writer(
@@ -191,7 +199,7 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
             ..Default::default()
         },
         stop,
-        Arc::new(Telemetry::new()),
+        telemetry,
     )?;
     eprintln!("{}", summary.report());
     eprintln!(

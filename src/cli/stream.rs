@@ -12,18 +12,31 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-/// Stream skeletons to OSC targets, live.
+/// Stream skeletons to OSC targets, live, with an emotion added on the way.
 ///
 /// The source is a recorded file (.bvh, Kinect v2 .csv, .mcr) replayed at its own pace, a
 /// Kinect (`kinect`, OpenNI2 + NiTE2), or another tracker's OSC output (`osc:PORT`).
 /// With no arguments it replays the bundled recording to 127.0.0.1:9000 in the native
 /// `moodcast` schema: run `oscdump 9000` in another terminal to see it.
 ///
+/// With --emotion other than neutral, a sliding window of the last --window seconds of
+/// every joint is restyled each frame; the output shows the motion of --latency frames
+/// ago (default 4 = 133 ms at 30 fps). While it runs, the emotion, intensity and bypass
+/// change smoothly (--crossfade) from keys 0-9 + - b on a terminal, or from OSC on
+/// 127.0.0.1:--control-port (default 9100):
+///   oscsend localhost 9100 /moodcast/emotion s happy
+///   oscsend localhost 9100 /moodcast/intensity f 0.5
+///   oscsend localhost 9100 /moodcast/bypass i 1
+/// `--emotion neutral` is a plain pass-through (no delay, no live control) unless
+/// --control-port is given, which starts the stage unstyled, ready to switch.
+///
 /// Examples:
 ///   moodcast stream
-///   moodcast stream --source fixtures/bandai-namco/dataset-1_walk-left_normal_001.bvh --loop
-///   moodcast stream --source kinect --osc 127.0.0.1:39539,vmc --osc 127.0.0.1:7110,osceleton
-///   moodcast stream --speed 0 --out stylized.mcr --stats-json stats.json
+///   moodcast stream --emotion angry
+///   moodcast stream --source walk.bvh --loop --emotion sad
+///   moodcast stream --source kinect --emotion happy --osc 127.0.0.1:39539,vmc
+///   moodcast stream --emotion neutral --control-port 9100 --source kinect
+///   moodcast stream --speed 0 --emotion angry --out stylized.mcr --stats-json stats.json
 #[derive(Debug, Default, clap::Args)]
 #[command(verbatim_doc_comment, allow_negative_numbers = true)]
 pub struct StreamArgs {
@@ -64,6 +77,28 @@ pub struct StreamArgs {
     /// Write the end-of-run summary as JSON to FILE.
     #[arg(long, value_name = "FILE")]
     pub stats_json: Option<PathBuf>,
+    /// Streaming analysis window, seconds [style.window_s].
+    #[arg(long, value_name = "SECONDS")]
+    pub window: Option<f64>,
+    /// Algorithmic delay d, frames: the output shows the motion of d frames ago [style.latency_frames].
+    #[arg(long, value_name = "FRAMES")]
+    pub latency: Option<usize>,
+    /// Transfer mode: default, thesis or ratio [style.mode].
+    #[arg(long, value_name = "MODE")]
+    pub mode: Option<String>,
+    /// Analysis window: predictive, mirror, hann or rectangular [style.analysis_window].
+    #[arg(long, value_name = "NAME")]
+    pub analysis_window: Option<String>,
+    /// Cross-fade time of emotion and intensity changes, seconds [style.crossfade_s].
+    #[arg(long, value_name = "SECONDS")]
+    pub crossfade: Option<f64>,
+    /// Smooth the output with the One Euro filter [filter.enabled].
+    #[arg(long)]
+    pub filter: bool,
+    /// OSC control port on 127.0.0.1 (/moodcast/emotion, /moodcast/intensity, /moodcast/bypass); 0 = off.
+    /// Given with --emotion neutral, starts the stage unstyled, ready to switch [control.port].
+    #[arg(long, value_name = "PORT")]
+    pub control_port: Option<u16>,
     /// No status line on stderr.
     #[arg(long)]
     pub no_status: bool,
@@ -101,6 +136,27 @@ pub fn effective_config(args: &StreamArgs, config: &Config) -> anyhow::Result<Co
     if args.no_status {
         c.stream.status_interval_s = 0.0;
     }
+    if let Some(w) = args.window {
+        c.style.window_s = w;
+    }
+    if let Some(d) = args.latency {
+        c.style.latency_frames = d;
+    }
+    if let Some(m) = &args.mode {
+        c.style.mode = m.clone();
+    }
+    if let Some(w) = &args.analysis_window {
+        c.style.analysis_window = w.clone();
+    }
+    if let Some(x) = args.crossfade {
+        c.style.crossfade_s = x;
+    }
+    if args.filter {
+        c.filter.enabled = true;
+    }
+    if let Some(p) = args.control_port {
+        c.control.port = p;
+    }
     c.validate().map_err(|e| {
         anyhow::anyhow!(
             "{}: found {}, expected {} (from a flag or the config)",
@@ -112,15 +168,102 @@ pub fn effective_config(args: &StreamArgs, config: &Config) -> anyhow::Result<Co
     Ok(c)
 }
 
-/// The process stage for the configured style.
-pub fn build_stage(config: &Config) -> anyhow::Result<Box<dyn Stage>> {
-    if config.style.emotion == "neutral" || config.style.intensity == 0.0 {
-        return Ok(Box::new(PassThrough));
+/// The process stage for the configured style, and the style library live control
+/// commands go through (`None` for pass-through).
+pub struct BuiltStage {
+    pub stage: Box<dyn Stage>,
+    pub library: Option<crate::style::stream::library::StyleLibrary>,
+}
+
+/// The process stage for the configured style: pass-through for `neutral` unless
+/// `live_control` (no delay, the input exactly, no live style control), else the
+/// streaming spectral stage (`style::stream`) for bodies of `skeleton` at `rate_hz`,
+/// counting into `telemetry`. With `live_control` a neutral start builds the streaming
+/// stage unstyled, so that an emotion can be switched on later.
+pub fn build_style_stage(
+    config: &Config,
+    skeleton: &Arc<crate::skeleton::Skeleton>,
+    rate_hz: f64,
+    telemetry: &Arc<Telemetry>,
+    live_control: bool,
+) -> anyhow::Result<BuiltStage> {
+    use crate::style::stream::{StreamOptions, StreamStage};
+    if config.style.emotion == crate::style::stream::library::NEUTRAL && !live_control {
+        return Ok(BuiltStage {
+            stage: Box::new(PassThrough),
+            library: None,
+        });
     }
-    anyhow::bail!(
-        "--emotion {}: the streaming style stage is not part of this build yet; use --emotion neutral, or `moodcast stylize` for files",
-        config.style.emotion
-    )
+    let options = StreamOptions::from_config(&config.style, &config.filter)?;
+    let stage = StreamStage::new(skeleton.clone(), rate_hz, &options)
+        .with_context(|| {
+            format!(
+                "the streaming style stage (--emotion {})",
+                config.style.emotion
+            )
+        })?
+        .with_telemetry(telemetry.clone());
+    let library = stage.library();
+    Ok(BuiltStage {
+        stage: Box::new(stage),
+        library: Some(library),
+    })
+}
+
+/// Live style control for a stream: the OSC control port and the keyboard, feeding one
+/// bounded queue. Dropping it stops the port and restores the terminal.
+pub struct LiveControls {
+    pub receiver: Option<crossbeam_channel::Receiver<crate::pipeline::ControlCommand>>,
+    _port: Option<crate::control::ControlPort>,
+    _keyboard: Option<crate::control::Keyboard>,
+}
+
+/// Starts the control port (`[control]`) and, when stdin is a terminal, the keyboard,
+/// for a stage built with a style `library`. A port that cannot be bound is a warning:
+/// the stream runs without it.
+pub fn start_controls(
+    config: &Config,
+    library: Option<crate::style::stream::library::StyleLibrary>,
+    telemetry: &Arc<Telemetry>,
+) -> LiveControls {
+    use crate::control::{CommandSink, ControlPort, ControlState, Keyboard, channel, key_styles};
+    let Some(library) = library else {
+        return LiveControls {
+            receiver: None,
+            _port: None,
+            _keyboard: None,
+        };
+    };
+    let (tx, rx) = channel();
+    let sink = CommandSink::new(
+        tx,
+        Arc::new(ControlState::new(config.style.intensity)),
+        telemetry.clone(),
+        Some(library),
+    );
+    let port = if config.control.port == 0 {
+        None
+    } else {
+        match ControlPort::start(&config.control, sink.clone()) {
+            Ok(p) => {
+                tracing::info!(
+                    "control: OSC on {} (/moodcast/emotion s, /moodcast/intensity f, /moodcast/bypass i)",
+                    p.local_addr()
+                );
+                Some(p)
+            }
+            Err(e) => {
+                tracing::warn!("{e}; streaming without it");
+                None
+            }
+        }
+    };
+    let keyboard = Keyboard::start(key_styles(&config.style.emotion), sink);
+    LiveControls {
+        receiver: Some(rx),
+        _port: port,
+        _keyboard: keyboard,
+    }
 }
 
 /// Keeps copies of the frames of the first `limit_us` of a stream, for `--preview`.
@@ -206,7 +349,15 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
     let source = open_source(&config.stream.source, replay, &read, &config.capture)
         .with_context(|| format!("opening the source `{}`", config.stream.source))?;
     let skeleton = source.skeleton();
-    let stage = build_stage(&config)?;
+    let telemetry = Arc::new(Telemetry::new());
+    let BuiltStage { stage, library } = build_style_stage(
+        &config,
+        &skeleton,
+        source.nominal_rate_hz(),
+        &telemetry,
+        args.control_port.is_some_and(|p| p != 0),
+    )?;
+    let controls = start_controls(&config, library, &telemetry);
     let sinks = sink::build_all(&config.sink)?;
     let mut output = match &args.out {
         Some(p) => Some(output_writer(
@@ -268,11 +419,12 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
             status_interval,
             output_writer: output,
             raw_writer: raw,
-            ..Default::default()
+            controls: controls.receiver.clone(),
         },
         stop,
-        Arc::new(Telemetry::new()),
+        telemetry,
     )?;
+    drop(controls);
     eprintln!("{}", summary.report());
     if let Some((path, input, sent, rate_hz, label)) = preview {
         let take = |b: &SharedPreview| {

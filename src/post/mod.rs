@@ -1,6 +1,7 @@
-//! After the spectral stage: bone lengths, positions to rotations.
+//! After the spectral stage: bone lengths, filters, positions to rotations.
 
 pub mod bones;
+pub mod one_euro;
 pub mod retarget;
 
 use crate::config::KeyError;

@@ -8,9 +8,9 @@ pub mod learn;
 pub mod model;
 pub mod period;
 pub mod spectrum;
+pub mod stream;
 pub mod tracks;
 pub mod transfer;
-
 use crate::config::KeyError;
 use serde::{Deserialize, Serialize};
 
@@ -30,6 +30,11 @@ pub struct StyleConfig {
     pub window_s: f64,
     /// Streaming algorithmic latency d, frames (output tap N-1-d).
     pub latency_frames: usize,
+    /// Streaming analysis window: `mirror` (the window and its time reverse), `hann`
+    /// (compensated at the tap) or `rectangular` (see `style::stream::window`).
+    pub analysis_window: String,
+    /// Streaming: the most a bin's amplitude may grow by, as a factor (0 = no limit).
+    pub max_gain: f64,
     /// Cross-fade time for emotion and intensity changes while streaming, seconds.
     pub crossfade_s: f64,
     /// A body unseen for this long releases its state, seconds.
@@ -44,6 +49,8 @@ impl Default for StyleConfig {
             mode: "default".into(),
             window_s: 2.0,
             latency_frames: 4,
+            analysis_window: "predictive".into(),
+            max_gain: 0.0,
             crossfade_s: 0.5,
             body_timeout_s: 1.0,
         }
@@ -78,6 +85,20 @@ impl StyleConfig {
                 "style.latency_frames",
                 self.latency_frames,
                 "frames below the window length (window_s x rate; 0..=600)",
+            ));
+        }
+        if stream::window::AnalysisWindow::from_name(&self.analysis_window).is_none() {
+            return Err(KeyError::new(
+                "style.analysis_window",
+                format!("{:?}", self.analysis_window),
+                "one of predictive, mirror, hann, rectangular",
+            ));
+        }
+        if !(self.max_gain.is_finite() && (self.max_gain == 0.0 || self.max_gain >= 1.0)) {
+            return Err(KeyError::new(
+                "style.max_gain",
+                self.max_gain,
+                "0 (no limit) or a factor >= 1",
             ));
         }
         if !(self.crossfade_s.is_finite() && self.crossfade_s >= 0.0) {

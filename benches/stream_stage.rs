@@ -1,0 +1,96 @@
+//! Per-frame cost of the streaming spectral stage (`style::stream::StreamStage::process`)
+//! in steady state: one body and six bodies of the Kinect v2 skeleton (25 joints), the
+//! real Kinect recording `fixtures/kinect-v2/Ges01_wavehand.csv` (six bodies: the same
+//! performer six times, 0.8 m apart, time-shifted), styled with `angry` learned from the
+//! fixtures, the default predictive window, d = 4, at window lengths N = 32, 64 and 128
+//! samples (30 Hz); also the rectangular window, and the stage with no style (its floor).
+//! Each iteration copies one input frame and processes it.
+//!
+//! `cargo bench --bench stream_stage`
+
+use divan::{Bencher, black_box};
+use moodcast::formats::read_clip;
+use moodcast::pipeline::Stage;
+use moodcast::skeleton::{Clip, Frame};
+use moodcast::style::stream::testkit::{crowd, fixture_model};
+use moodcast::style::stream::window::AnalysisWindow;
+use moodcast::style::stream::{StreamOptions, StreamStage};
+use std::sync::OnceLock;
+
+fn main() {
+    divan::main();
+}
+
+fn clip() -> &'static Clip {
+    static CLIP: OnceLock<Clip> = OnceLock::new();
+    CLIP.get_or_init(|| {
+        let path = moodcast::testdata::fixtures().join("kinect-v2/Ges01_wavehand.csv");
+        read_clip(&path, &Default::default())
+            .expect("the Kinect fixture")
+            .0
+    })
+}
+
+/// The clip's frames with `bodies` copies of its performer (time-shifted, 0.8 m apart).
+fn frames(bodies: usize) -> Vec<Frame> {
+    crowd(clip(), bodies, clip().frames.len())
+}
+
+fn stage(n: usize, window: AnalysisWindow, styled: bool) -> StreamStage {
+    let model = fixture_model("angry").expect("a model from the fixtures");
+    let options = StreamOptions {
+        emotion: "neutral".into(),
+        window_s: n as f64 / 30.0,
+        latency_frames: 4,
+        analysis_window: window,
+        ..StreamOptions::default()
+    };
+    let mut s = StreamStage::new(clip().skeleton.clone(), 30.0, &options).expect("a stage");
+    s.library().insert("angry", &model).expect("the model fits");
+    if styled {
+        s.control(&moodcast::pipeline::ControlCommand::Emotion("angry".into()));
+    }
+    s
+}
+
+fn run(bencher: Bencher, bodies: usize, n: usize, window: AnalysisWindow) {
+    run_styled(bencher, bodies, n, window, true);
+}
+
+fn run_styled(bencher: Bencher, bodies: usize, n: usize, window: AnalysisWindow, styled: bool) {
+    let input = frames(bodies);
+    let mut s = stage(n, window, styled);
+    let mut work = Frame::default();
+    // Warm up: every window full, every buffer grown, the style faded in.
+    for f in input.iter().cycle().take(2 * n + 40) {
+        work.copy_from(f);
+        s.process(&mut work);
+    }
+    let mut i = 0;
+    bencher.bench_local(|| {
+        work.copy_from(&input[i % input.len()]);
+        i += 1;
+        s.process(black_box(&mut work));
+    });
+}
+
+#[divan::bench(args = [32, 64, 128])]
+fn one_body(bencher: Bencher, n: usize) {
+    run(bencher, 1, n, AnalysisWindow::default());
+}
+
+#[divan::bench(args = [32, 64, 128])]
+fn six_bodies(bencher: Bencher, n: usize) {
+    run(bencher, 6, n, AnalysisWindow::default());
+}
+
+#[divan::bench(args = [64])]
+fn one_body_rectangular(bencher: Bencher, n: usize) {
+    run(bencher, 1, n, AnalysisWindow::Rectangular);
+}
+
+/// The floor: the same stage with no style (delay line, held joints, output bodies).
+#[divan::bench(args = [64])]
+fn one_body_neutral(bencher: Bencher, n: usize) {
+    run_styled(bencher, 1, n, AnalysisWindow::default(), false);
+}

@@ -1,0 +1,21 @@
+//! The control port's datagram parser (`/moodcast/emotion s`, `/moodcast/intensity f`,
+//! `/moodcast/bypass i`, in bundles or not): any bytes must give commands and/or counted
+//! problems, never a panic or a stack overflow; every intensity is finite.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+use moodcast::control::parse_datagram;
+use moodcast::pipeline::ControlCommand;
+
+fuzz_target!(|data: &[u8]| {
+    let (mut commands, mut problems) = (Vec::new(), Vec::new());
+    parse_datagram(data, &mut commands, &mut problems);
+    for c in &commands {
+        if let ControlCommand::Intensity(a) = c {
+            assert!(a.is_finite());
+        }
+    }
+    for p in &problems {
+        assert!(!p.to_string().is_empty());
+    }
+});

@@ -1,0 +1,752 @@
+//! One tracked body's state in the streaming stage: the ring buffers of its channels, the
+//! delay line of its last `d + 1` samples, held values for joints that cannot be
+//! trusted, its body-part class, its size and its One Euro filters. Everything is made
+//! once per slot (the stage has six) and reused for every body that takes the slot.
+
+use super::effects::Effects;
+use super::predict::{AR_ORDER, LagSums, SharedPredictor};
+use super::window::{WindowPlan, WindowScratch};
+use crate::post::bones::BoneRestorer;
+use crate::post::one_euro::{OneEuroBody, OneEuroParams};
+use crate::skeleton::{Body, BodyFrame, Joint, KinectJoint, Skeleton, TrackingState};
+use crate::style::classes::{BodyClass, ClassThresholds, classify_energies, classify_samples};
+use crate::style::follow::Follow;
+use crate::style::model::{Axis, body_size_m};
+use crate::style::transfer::TransferMode;
+use glam::DVec3;
+use ringbuf::LocalRb;
+use ringbuf::storage::Heap;
+use ringbuf::traits::{Consumer, RingBuffer};
+
+/// How long a body's class detection remembers, seconds: the time constant of the running
+/// mean of its windows' motion energies.
+pub const CLASS_MEMORY_S: f64 = 10.0;
+
+/// Samples between refits of a body's predictor.
+pub const PREDICTOR_REFIT: usize = 4;
+
+/// Samples between class detections: a quarter window.
+fn classify_every(n: usize) -> usize {
+    (n / 4).max(1)
+}
+
+/// A ring of the last `n` samples of one channel, oldest first.
+type Ring = LocalRb<Heap<f64>>;
+
+/// One channel: a skeleton joint's coordinate on one axis of the body-local frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChannelRef {
+    /// Joint index in the skeleton.
+    pub joint: usize,
+    /// The joint's Kinect v2 twin (what the model knows it as).
+    pub kinect: KinectJoint,
+    /// The axis.
+    pub axis: Axis,
+}
+
+/// What the stage knows about the skeleton and the window, shared by every slot.
+#[derive(Debug, Clone)]
+pub struct Layout {
+    pub skeleton: std::sync::Arc<Skeleton>,
+    /// The channels, in the order of the library's tables.
+    pub channels: Vec<ChannelRef>,
+    /// Channel of (Kinect joint, axis): `kinect_channel[k * 3 + axis]`.
+    pub kinect_channel: Vec<Option<usize>>,
+    /// Window length, samples.
+    pub n: usize,
+    /// Bins of the analysis transform.
+    pub bins: usize,
+    /// Algorithmic delay, samples.
+    pub d: usize,
+    /// Class detections a body's running energy mean spans ([`CLASS_MEMORY_S`]).
+    pub class_memory_evaluations: f64,
+    /// Skeleton joints in parent-first order.
+    pub order: Vec<usize>,
+    pub spine_base: Option<usize>,
+    pub hip_left: Option<usize>,
+    pub hip_right: Option<usize>,
+}
+
+impl Layout {
+    /// The layout of `skeleton` for windows of `n` samples and a delay of `d`.
+    pub fn new(
+        skeleton: std::sync::Arc<Skeleton>,
+        n: usize,
+        d: usize,
+        rate_hz: f64,
+        bins: usize,
+    ) -> Layout {
+        let mut channels = Vec::new();
+        let mut kinect_channel = vec![None; crate::skeleton::KINECT_JOINT_COUNT * 3];
+        for j in 0..skeleton.len() {
+            let Some(k) = skeleton.joints()[j].kinect else {
+                continue;
+            };
+            for axis in Axis::ALL {
+                // The pelvis' horizontal position is the root trajectory: it passes.
+                if k == KinectJoint::SpineBase && axis != Axis::Y {
+                    continue;
+                }
+                kinect_channel[k.index() * 3 + axis.index()] = Some(channels.len());
+                channels.push(ChannelRef {
+                    joint: j,
+                    kinect: k,
+                    axis,
+                });
+            }
+        }
+        Layout {
+            order: skeleton.order().to_vec(),
+            spine_base: skeleton.kinect_index(KinectJoint::SpineBase),
+            hip_left: skeleton.kinect_index(KinectJoint::HipLeft),
+            hip_right: skeleton.kinect_index(KinectJoint::HipRight),
+            skeleton,
+            channels,
+            kinect_channel,
+            n,
+            bins,
+            d,
+            class_memory_evaluations: (CLASS_MEMORY_S * rate_hz / classify_every(n) as f64)
+                .max(1.0),
+        }
+    }
+
+    /// Joints per body.
+    pub fn joints(&self) -> usize {
+        self.skeleton.len()
+    }
+}
+
+/// Why a body could not be taken in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reject {
+    /// It has no reliable hips and never had: no body-local frame.
+    NoBodyFrame,
+}
+
+/// What the output of one slot needs from the stage.
+pub struct OutputContext<'a> {
+    pub layout: &'a Layout,
+    pub plan: &'a WindowPlan,
+    pub effects: &'a Effects,
+    /// The follow plan; `None` while no style has been seen (nothing is styled).
+    pub follow: Option<&'a [Follow]>,
+    pub mode: TransferMode,
+    /// Body size to assume when a body's cannot be measured, metres.
+    pub fallback_size_m: f64,
+    pub restorer: &'a mut BoneRestorer,
+    pub scratch: &'a mut WindowScratch,
+    pub filter: Option<&'a OneEuroParams>,
+    /// The most a bin's amplitude may grow by (a factor; infinite = no limit).
+    pub max_gain: f64,
+    /// Seconds per grid step.
+    pub period_s: f64,
+}
+
+/// One body slot.
+pub struct BodySlot {
+    /// The body's id while the slot is taken.
+    pub id: u32,
+    /// True while a body holds the slot.
+    pub active: bool,
+    /// Grid index of the body's first sample (since its last (re)start).
+    pub first_g: u64,
+    /// Grid index of its newest sample.
+    pub latest_g: u64,
+    /// Frame time it was last seen at, µs.
+    pub last_seen_us: i64,
+    /// Joints held in the last frame taken in.
+    pub held: usize,
+    samples: usize,
+    rings: Vec<Ring>,
+    lags: Vec<LagSums>,
+    lag_refresh: usize,
+    predictor: SharedPredictor,
+    /// Samples since the predictor was fitted.
+    since_fit: usize,
+    pelvis_ring: Ring,
+    rec_joints: Vec<Joint>,
+    rec_local: Vec<DVec3>,
+    rec_frame: Vec<BodyFrame>,
+    rec_head: usize,
+    last_good: Vec<DVec3>,
+    has_good: Vec<bool>,
+    cur_local: Vec<DVec3>,
+    cur_joints: Vec<Joint>,
+    last_frame: Option<BodyFrame>,
+    class_w: [f64; 3],
+    class_from: [f64; 3],
+    class_target: usize,
+    class_progress: f64,
+    class_pending: Option<usize>,
+    class_evaluations: f64,
+    energy_upper: f64,
+    energy_lower: f64,
+    since_classify: usize,
+    size_sum: f64,
+    size_count: usize,
+    filter: OneEuroBody,
+    last_out_g: Option<u64>,
+    /// The output joints of the last [`BodySlot::output`].
+    pub out: Vec<Joint>,
+    delta: Vec<DVec3>,
+    /// One channel's mixture of class tables, `bins` values.
+    row: Vec<f32>,
+    /// One channel's per-bin displacement contributions, `bins` values, metres.
+    contrib: Vec<f32>,
+}
+
+fn ring(n: usize) -> Ring {
+    Ring::new(n)
+}
+
+impl BodySlot {
+    /// A free slot for `layout`.
+    pub fn new(layout: &Layout) -> BodySlot {
+        let j = layout.joints();
+        let r = layout.d + 1;
+        BodySlot {
+            id: 0,
+            active: false,
+            first_g: 0,
+            latest_g: 0,
+            last_seen_us: 0,
+            held: 0,
+            samples: 0,
+            rings: (0..layout.channels.len()).map(|_| ring(layout.n)).collect(),
+            lags: vec![LagSums::default(); layout.channels.len()],
+            lag_refresh: 0,
+            predictor: SharedPredictor::new(layout.n / 2),
+            since_fit: PREDICTOR_REFIT,
+            pelvis_ring: ring(layout.n),
+            rec_joints: vec![Joint::default(); r * j],
+            rec_local: vec![DVec3::ZERO; r * j],
+            rec_frame: vec![BodyFrame::IDENTITY; r],
+            rec_head: 0,
+            last_good: vec![DVec3::ZERO; j],
+            has_good: vec![false; j],
+            cur_local: vec![DVec3::ZERO; j],
+            cur_joints: vec![Joint::default(); j],
+            last_frame: None,
+            class_w: one_hot(BodyClass::WholeBody.index()),
+            class_from: one_hot(BodyClass::WholeBody.index()),
+            class_target: BodyClass::WholeBody.index(),
+            class_progress: 1.0,
+            class_pending: None,
+            class_evaluations: 0.0,
+            energy_upper: 0.0,
+            energy_lower: 0.0,
+            since_classify: 0,
+            size_sum: 0.0,
+            size_count: 0,
+            filter: OneEuroBody::new(j),
+            last_out_g: None,
+            out: vec![Joint::default(); j],
+            delta: vec![DVec3::ZERO; j],
+            row: vec![0.0; layout.bins],
+            contrib: vec![0.0; layout.bins],
+        }
+    }
+
+    /// Frees the slot: the next body starts from nothing.
+    pub fn release(&mut self) {
+        self.active = false;
+        self.samples = 0;
+        self.last_frame = None;
+        self.has_good.fill(false);
+        self.size_sum = 0.0;
+        self.size_count = 0;
+        self.filter.reset();
+        self.last_out_g = None;
+        self.class_w = one_hot(BodyClass::WholeBody.index());
+        self.class_from = self.class_w;
+        self.class_target = BodyClass::WholeBody.index();
+        self.class_progress = 1.0;
+        self.class_pending = None;
+        self.since_classify = 0;
+        self.class_evaluations = 0.0;
+        self.energy_upper = 0.0;
+        self.energy_lower = 0.0;
+    }
+
+    /// The class the body is (moving towards being) styled as.
+    pub fn class(&self) -> BodyClass {
+        BodyClass::ALL[self.class_target]
+    }
+
+    /// Samples since the body (re)started, at most the window length.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// The body-local frame from the reliable hips (and pelvis) of `joints`.
+    fn frame_of(layout: &Layout, joints: &[Joint]) -> Option<BodyFrame> {
+        let reliable = |i: Option<usize>| {
+            i.and_then(|i| joints.get(i))
+                .filter(|j| j.is_reliable())
+                .map(|j| j.position)
+        };
+        let (l, r) = (reliable(layout.hip_left)?, reliable(layout.hip_right)?);
+        let pelvis = reliable(layout.spine_base).unwrap_or((l + r) * 0.5);
+        BodyFrame::from_hips(pelvis, l, r)
+    }
+
+    /// Takes in `body` as the sample at grid index `g` (frame time `time_us`). A body
+    /// new to the slot, or back after more than a window's worth of samples, starts
+    /// afresh; a shorter gap is filled by linear interpolation so that the rings stay
+    /// on the uniform grid. Unreliable joints (not tracked, inferred, confidence below
+    /// 0.5, non-finite) are replaced by their last reliable body-local position.
+    pub fn ingest(
+        &mut self,
+        layout: &Layout,
+        body: &Body,
+        g: u64,
+        time_us: i64,
+        thresholds: &ClassThresholds,
+        fixed_class: Option<BodyClass>,
+    ) -> Result<(), Reject> {
+        let frame = match Self::frame_of(layout, &body.joints) {
+            Some(f) => f,
+            None => match (self.active, self.last_frame) {
+                (true, Some(f)) => f,
+                _ => return Err(Reject::NoBodyFrame),
+            },
+        };
+        let restart =
+            !self.active || g.saturating_sub(self.latest_g) > layout.n as u64 || g <= self.latest_g;
+        if !self.active {
+            self.has_good.fill(false);
+        }
+        self.last_frame = Some(frame);
+        self.held = 0;
+        for &j in &layout.order {
+            let input = body.joints[j];
+            let local = if input.is_reliable() {
+                let p = frame.to_local(input.position);
+                self.last_good[j] = p;
+                self.has_good[j] = true;
+                p
+            } else {
+                self.held += 1;
+                if !self.has_good[j] {
+                    // Never seen reliably: start from its own first finite position, or
+                    // its parent's, and hold that.
+                    self.last_good[j] = if input.position.is_finite() {
+                        frame.to_local(input.position)
+                    } else {
+                        match layout.skeleton.joints()[j].parent {
+                            Some(p) => self.cur_local[p],
+                            None => DVec3::ZERO,
+                        }
+                    };
+                    self.has_good[j] = true;
+                }
+                self.last_good[j]
+            };
+            self.cur_local[j] = local;
+            let mut out = input;
+            if !input.is_reliable() {
+                out.position = frame.to_world(local);
+                if !input.position.is_finite() {
+                    out.state = TrackingState::NotTracked;
+                    out.confidence = 0.0;
+                }
+            }
+            self.cur_joints[j] = out;
+        }
+        if restart {
+            self.start(layout, g, frame);
+            if let Some(c) = fixed_class {
+                self.class_w = one_hot(c.index());
+                self.class_from = self.class_w;
+                self.class_target = c.index();
+            }
+        } else {
+            let steps = (g - self.latest_g) as usize;
+            for s in 1..steps {
+                self.push_interpolated(layout, s as f64 / steps as f64, frame);
+            }
+            self.push_current(layout, frame);
+            self.samples = (self.samples + steps).min(layout.n);
+        }
+        if !self.rings.is_empty() {
+            // Recompute one channel's lagged sums exactly per frame, in turn.
+            let c = self.lag_refresh % self.rings.len();
+            let (older, newer) = self.rings[c].as_slices();
+            self.lags[c] = LagSums::exact(older, newer);
+            self.lag_refresh = self.lag_refresh.wrapping_add(1);
+        }
+        self.latest_g = g;
+        self.last_seen_us = time_us;
+        if self.size_count < layout.n
+            && let Some(s) = body_size_m(&layout.skeleton, std::iter::once(body))
+        {
+            self.size_sum += s;
+            self.size_count += 1;
+        }
+        self.since_classify += 1;
+        self.since_fit = if restart {
+            PREDICTOR_REFIT
+        } else {
+            self.since_fit + 1
+        };
+        if fixed_class.is_none()
+            && self.samples >= layout.n / 2
+            && self.since_classify >= classify_every(layout.n)
+        {
+            self.since_classify = 0;
+            self.reclassify(layout, thresholds);
+        }
+        Ok(())
+    }
+
+    fn start(&mut self, layout: &Layout, g: u64, frame: BodyFrame) {
+        self.active = true;
+        self.first_g = g;
+        self.samples = 1;
+        self.filter.reset();
+        self.last_out_g = None;
+        for ((ring, lag), ch) in self
+            .rings
+            .iter_mut()
+            .zip(&mut self.lags)
+            .zip(&layout.channels)
+        {
+            ring.clear();
+            let v = self.cur_local[ch.joint][ch.axis.index()];
+            for _ in 0..layout.n {
+                ring.push_overwrite(v);
+            }
+            *lag = LagSums::constant(v, layout.n);
+        }
+        let h = self.pelvis_height(layout);
+        self.pelvis_ring.clear();
+        for _ in 0..layout.n {
+            self.pelvis_ring.push_overwrite(h);
+        }
+        let j = layout.joints();
+        for r in 0..=layout.d {
+            self.rec_joints[r * j..(r + 1) * j].copy_from_slice(&self.cur_joints);
+            self.rec_local[r * j..(r + 1) * j].copy_from_slice(&self.cur_local);
+            self.rec_frame[r] = frame;
+        }
+        self.rec_head = 0;
+    }
+
+    fn pelvis_height(&self, layout: &Layout) -> f64 {
+        match (layout.spine_base, layout.hip_left, layout.hip_right) {
+            (Some(p), _, _) => self.cur_local[p].y,
+            (None, Some(l), Some(r)) => 0.5 * (self.cur_local[l].y + self.cur_local[r].y),
+            _ => 0.0,
+        }
+    }
+
+    fn push_current(&mut self, layout: &Layout, frame: BodyFrame) {
+        for ((ring, lag), ch) in self
+            .rings
+            .iter_mut()
+            .zip(&mut self.lags)
+            .zip(&layout.channels)
+        {
+            push_sample(ring, lag, self.cur_local[ch.joint][ch.axis.index()]);
+        }
+        let h = self.pelvis_height(layout);
+        self.pelvis_ring.push_overwrite(h);
+        let j = layout.joints();
+        self.rec_head = (self.rec_head + 1) % (layout.d + 1);
+        let r = self.rec_head;
+        self.rec_joints[r * j..(r + 1) * j].copy_from_slice(&self.cur_joints);
+        self.rec_local[r * j..(r + 1) * j].copy_from_slice(&self.cur_local);
+        self.rec_frame[r] = frame;
+    }
+
+    /// Pushes the sample a fraction `w` of the way from the newest record to the
+    /// current input (filling a gap in the grid).
+    fn push_interpolated(&mut self, layout: &Layout, w: f64, frame: BodyFrame) {
+        let j = layout.joints();
+        let prev = self.rec_head;
+        let next = (prev + 1) % (layout.d + 1);
+        let pf = self.rec_frame[prev];
+        let mut dyaw = frame.yaw - pf.yaw;
+        dyaw = (dyaw + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+            - std::f64::consts::PI;
+        let f = BodyFrame {
+            origin: pf.origin.lerp(frame.origin, w),
+            yaw: pf.yaw + w * dyaw,
+        };
+        for i in 0..j {
+            let local = self.rec_local[prev * j + i].lerp(self.cur_local[i], w);
+            let mut jt = self.rec_joints[prev * j + i];
+            jt.position = f.to_world(local);
+            self.rec_local[next * j + i] = local;
+            self.rec_joints[next * j + i] = jt;
+        }
+        self.rec_frame[next] = f;
+        self.rec_head = next;
+        for (c, ch) in layout.channels.iter().enumerate() {
+            let v = self.rec_local[next * j + ch.joint][ch.axis.index()];
+            push_sample(&mut self.rings[c], &mut self.lags[c], v);
+        }
+        let h = match (layout.spine_base, layout.hip_left, layout.hip_right) {
+            (Some(p), _, _) => self.rec_local[next * j + p].y,
+            (None, Some(l), Some(r)) => {
+                0.5 * (self.rec_local[next * j + l].y + self.rec_local[next * j + r].y)
+            }
+            _ => 0.0,
+        };
+        self.pelvis_ring.push_overwrite(h);
+    }
+
+    fn reclassify(&mut self, layout: &Layout, thresholds: &ClassThresholds) {
+        let n = layout.n;
+        let (pa, pb) = self.pelvis_ring.as_slices();
+        let at = |a: &[f64], b: &[f64], i: usize| if i < a.len() { a[i] } else { b[i - a.len()] };
+        let rings = &self.rings;
+        let found = classify_samples(
+            n,
+            |k, axis, i| {
+                let c = layout.kinect_channel[k.index() * 3 + axis]?;
+                let (a, b) = rings[c].as_slices();
+                let v = at(a, b, i);
+                Some(if axis == 1 { v - at(pa, pb, i) } else { v })
+            },
+            thresholds,
+        );
+        let Some(found) = found else { return };
+        // A running mean of the windows' energies (over about CLASS_MEMORY_S), so that a
+        // body's class reflects what it has been doing, as offline, and flips only when
+        // its action really changes.
+        self.class_evaluations += 1.0;
+        let w = (1.0 / self.class_evaluations).max(1.0 / layout.class_memory_evaluations);
+        self.energy_upper += w * (found.upper_energy_m2 - self.energy_upper);
+        self.energy_lower += w * (found.lower_energy_m2 - self.energy_lower);
+        let c = classify_energies(self.energy_upper, self.energy_lower, thresholds)
+            .class
+            .index();
+        if c == self.class_target {
+            self.class_pending = None;
+        } else if self.class_pending == Some(c) || self.samples < layout.n {
+            // Seen twice in a row (or still warming up, when the fade hides it): switch.
+            self.class_pending = None;
+            self.class_from = self.class_w;
+            self.class_target = c;
+            self.class_progress = 0.0;
+        } else {
+            self.class_pending = Some(c);
+        }
+    }
+
+    /// Advances the body's class cross-fade by `step` (a fraction of the fade).
+    pub fn advance_class(&mut self, step: f64) {
+        if self.class_progress >= 1.0 {
+            return;
+        }
+        self.class_progress = (self.class_progress + step).min(1.0);
+        let to = one_hot(self.class_target);
+        for ((w, from), to) in self.class_w.iter_mut().zip(self.class_from).zip(to) {
+            *w = from + self.class_progress * (to - from);
+        }
+    }
+
+    /// The fade-in weight from pass-through while the window fills: a raised cosine
+    /// from 0 to 1 over the first `n` samples.
+    pub fn fade_in(&self, n: usize) -> f64 {
+        let x = (self.samples as f64 / n as f64).min(1.0);
+        0.5 - 0.5 * (std::f64::consts::PI * x).cos()
+    }
+
+    /// The body's size, metres (mean over its first `n` frames), if it could be measured.
+    pub fn size_m(&self) -> Option<f64> {
+        (self.size_count > 0).then(|| self.size_sum / self.size_count as f64)
+    }
+
+    /// Computes the output for the sample `o` steps before the newest (grid index
+    /// `out_g`) into [`BodySlot::out`].
+    pub fn output(&mut self, ctx: &mut OutputContext<'_>, o: usize, out_g: u64) {
+        let layout = ctx.layout;
+        let j = layout.joints();
+        let r = (self.rec_head + layout.d + 1 - o.min(layout.d)) % (layout.d + 1);
+        let styled = match ctx.follow {
+            Some(plan) if ctx.effects.active => {
+                self.displacements(ctx, o, plan);
+                true
+            }
+            _ => false,
+        };
+        let frame = self.rec_frame[r];
+        let fade = self.fade_in(layout.n);
+        for i in 0..j {
+            let mut jt = self.rec_joints[r * j + i];
+            if styled {
+                jt.position = frame.to_world(self.rec_local[r * j + i] + fade * self.delta[i]);
+            }
+            self.out[i] = jt;
+        }
+        if styled {
+            // Lengths match by construction; an error cannot happen here.
+            let _ = ctx
+                .restorer
+                .restore(&self.rec_joints[r * j..(r + 1) * j], &mut self.out);
+        }
+        if let Some(p) = ctx.filter {
+            let dt = match self.last_out_g {
+                Some(prev) if out_g > prev => (out_g - prev) as f64 * ctx.period_s,
+                _ => ctx.period_s,
+            };
+            self.filter.filter_joints(&mut self.out, dt, p);
+        }
+        self.last_out_g = Some(out_g);
+    }
+
+    /// The body-local displacement the style causes at tap offset `o`, per joint, into
+    /// `self.delta`.
+    fn displacements(&mut self, ctx: &mut OutputContext<'_>, o: usize, plan: &[Follow]) {
+        let layout = ctx.layout;
+        let e = ctx.effects;
+        let bins = e.bins();
+        let wplan = ctx.plan;
+        let size = match ctx.mode {
+            TransferMode::Thesis => 1.0,
+            _ => self.size_m().unwrap_or(ctx.fallback_size_m),
+        };
+        // The classes in effect for this body and their weights.
+        let mut classes = [(0usize, 0.0f64); 3];
+        let mut nc = 0;
+        for (c, &w) in self.class_w.iter().enumerate() {
+            if w > 0.0 {
+                classes[nc] = (c, w);
+                nc += 1;
+            }
+        }
+        let classes = &classes[..nc];
+        self.delta.fill(DVec3::ZERO);
+        if wplan.predicted(o) > 0 && self.since_fit >= PREDICTOR_REFIT {
+            // One predictor for the body, from the channels the style changes, refitted
+            // every PREDICTOR_REFIT samples (the rhythm changes slowly).
+            self.since_fit = 0;
+            self.predictor.clear();
+            let mut r = [0.0; AR_ORDER + 1];
+            for (c, ch) in layout.channels.iter().enumerate() {
+                if e.live[c] && plan[ch.joint] == Follow::Styled {
+                    let (older, newer) = self.rings[c].as_slices();
+                    self.lags[c].autocorrelation(older, newer, &mut r);
+                    self.predictor.add(&r);
+                }
+            }
+            self.predictor.solve();
+        }
+        for (c, ch) in layout.channels.iter().enumerate() {
+            if !e.live[c] || plan[ch.joint] != Follow::Styled {
+                continue;
+            }
+            let (older, newer) = self.rings[c].as_slices();
+            let Ok(mean) = wplan.analyse(older, newer, o, &self.predictor, ctx.scratch) else {
+                continue;
+            };
+            wplan.project(o, ctx.scratch);
+            let (inv_amplitude, at_tap) = (&ctx.scratch.inv_amplitude, &ctx.scratch.at_tap);
+            let row = c * bins..(c + 1) * bins;
+            // The body's mixture of classes for this channel (one table when steady).
+            let single = (classes.len() == 1).then(|| classes[0].0);
+            let table: &[f32] = match (ctx.mode, single) {
+                (TransferMode::Ratio, Some(cls)) => &e.gain[cls][row.clone()],
+                (_, Some(cls)) => &e.add[cls][row.clone()],
+                (mode, None) => {
+                    self.row.fill(0.0);
+                    for &(cls, w) in classes {
+                        let t = if mode == TransferMode::Ratio {
+                            &e.gain[cls]
+                        } else {
+                            &e.add[cls]
+                        };
+                        for (acc, v) in self.row.iter_mut().zip(&t[row.clone()]) {
+                            *acc += w as f32 * v;
+                        }
+                    }
+                    &self.row
+                }
+            };
+            // Per-bin contributions into a buffer (loops without branches, which the
+            // compiler vectorises), then one sum.
+            let contrib = &mut self.contrib[..bins];
+            match ctx.mode {
+                TransferMode::Ratio => {
+                    for ((c, g), p) in contrib.iter_mut().zip(table).zip(at_tap) {
+                        *c = (g - 1.0) * p;
+                    }
+                }
+                TransferMode::Default | TransferMode::Thesis => {
+                    // g − 1 = (R' − R)/R = s·add/R, at least −1 where the default mode
+                    // clamps R' at 0, at most max_gain − 1; 0 where the bin has no phase
+                    // (inverse amplitude 0).
+                    let lo = if ctx.mode == TransferMode::Default {
+                        -1.0
+                    } else {
+                        f32::NEG_INFINITY
+                    };
+                    let hi = (ctx.max_gain - 1.0) as f32;
+                    let size32 = size as f32;
+                    for (((c, &add), &inv), &p) in
+                        contrib.iter_mut().zip(table).zip(inv_amplitude).zip(at_tap)
+                    {
+                        *c = (size32 * add * inv).max(lo).min(hi) * p;
+                    }
+                    // A bin without a phase (a perfectly still window, as when a body
+                    // has just appeared and its window holds its first sample) is left
+                    // alone: offline would add a cosine of phase 0 there, which in a
+                    // sliding window is no motion at all but a fixed offset pattern.
+                }
+            }
+            contrib[0] = 0.0;
+            let d_ac = sum_bins(contrib) as f64;
+            let mut d_mean = 0.0;
+            for &(cls, w) in classes {
+                d_mean += w * match ctx.mode {
+                    TransferMode::Thesis => {
+                        let dm = e.dc_magnitude[cls][c];
+                        let sign = if mean < 0.0 { -1.0 } else { 1.0 };
+                        sign * (mean.abs() + dm) - mean
+                    }
+                    _ => size * e.mean[cls][c],
+                };
+            }
+            self.delta[ch.joint][ch.axis.index()] = d_ac + d_mean;
+        }
+        for (i, f) in plan.iter().enumerate() {
+            if let Follow::Mean(from) = f {
+                let mut s = DVec3::ZERO;
+                for &a in from {
+                    s += self.delta[a];
+                }
+                self.delta[i] = s / from.len() as f64;
+            }
+        }
+    }
+}
+
+/// `Σ xs` with four interleaved partial sums, so that the additions of successive bins
+/// do not wait for each other.
+fn sum_bins(xs: &[f32]) -> f32 {
+    let mut acc = [0.0f32; 4];
+    let chunks = xs.chunks_exact(4);
+    let rest: f32 = chunks.remainder().iter().sum();
+    for c in chunks {
+        for (a, x) in acc.iter_mut().zip(c) {
+            *a += x;
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + rest
+}
+
+/// Pushes `v` into a full ring, keeping its lagged sums in step.
+fn push_sample(ring: &mut Ring, lag: &mut LagSums, v: f64) {
+    let (older, newer) = ring.as_slices();
+    lag.push(older, newer, v);
+    ring.push_overwrite(v);
+}
+
+fn one_hot(i: usize) -> [f64; 3] {
+    let mut w = [0.0; 3];
+    w[i] = 1.0;
+    w
+}

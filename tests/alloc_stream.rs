@@ -1,0 +1,116 @@
+//! The streaming stage allocates nothing per frame in steady state: a counting global
+//! allocator (this test binary's own) around 1,000 frames of six bodies through
+//! `StreamStage::process`, with the real Kinect recording `fixtures/kinect-v2/Ges01_wavehand.csv`
+//! (the performer six times, 0.8 m apart), the shipped `angry` style, the One Euro filter
+//! on, and NaN and inferred joints mixed in.
+
+use moodcast::formats::read_clip;
+use moodcast::pipeline::{ControlCommand, Stage};
+use moodcast::post::one_euro::OneEuroParams;
+use moodcast::skeleton::{Frame, TrackingState};
+use moodcast::style::stream::{StreamOptions, StreamStage};
+use moodcast::telemetry::Telemetry;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::Relaxed};
+
+/// Counts allocations (and reallocations) while `COUNTING` is set.
+struct Counting;
+
+static COUNTING: AtomicBool = AtomicBool::new(false);
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.load(Relaxed) {
+            ALLOCATIONS.fetch_add(1, Relaxed);
+        }
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.load(Relaxed) {
+            ALLOCATIONS.fetch_add(1, Relaxed);
+        }
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// The fixture's frames with six performers, on a monotonic 30 Hz clock.
+fn six_body_frames(count: usize) -> (Arc<moodcast::skeleton::Skeleton>, Vec<Frame>) {
+    let path = moodcast::testdata::fixtures().join("kinect-v2/Ges01_wavehand.csv");
+    let (clip, _) = read_clip(&path, &Default::default()).expect("the Kinect fixture");
+    let mut frames = moodcast::style::stream::testkit::crowd(&clip, 6, count);
+    for (i, f) in frames.iter_mut().enumerate() {
+        for (b, body) in f.bodies.iter_mut().enumerate() {
+            body.id = 10 + b as u32;
+            // Unreliable joints now and then: the held path must not allocate either.
+            if i % 10 == b {
+                body.joints[7].position.y = f64::NAN;
+                body.joints[13].state = TrackingState::Inferred;
+            }
+        }
+    }
+    (clip.skeleton.clone(), frames)
+}
+
+#[test]
+fn a_thousand_frames_of_six_bodies_allocate_nothing() {
+    let (skeleton, input) = six_body_frames(1200);
+    let options = StreamOptions {
+        emotion: "angry".into(),
+        filter: Some(OneEuroParams {
+            min_cutoff_hz: 1.0,
+            beta: 0.3,
+            d_cutoff_hz: 1.0,
+        }),
+        ..StreamOptions::default()
+    };
+    let mut stage = StreamStage::new(skeleton, 30.0, &options)
+        .expect("a stage with the shipped angry style")
+        .with_telemetry(Arc::new(Telemetry::new()));
+    let mut work = Frame::default();
+    // Warm up: every window full, every buffer at its size, a style switch faded through.
+    for (i, f) in input[..200].iter().enumerate() {
+        if i == 100 {
+            stage.control(&ControlCommand::Intensity(1.5));
+        }
+        work.copy_from(f);
+        stage.process(&mut work);
+    }
+    assert_eq!(work.bodies.len(), 6);
+    ALLOCATIONS.store(0, Relaxed);
+    COUNTING.store(true, Relaxed);
+    for f in &input[200..1200] {
+        work.copy_from(f);
+        stage.process(&mut work);
+    }
+    COUNTING.store(false, Relaxed);
+    let allocations = ALLOCATIONS.load(Relaxed);
+    assert_eq!(work.bodies.len(), 6);
+    assert!(
+        work.bodies
+            .iter()
+            .all(|b| b.joints.iter().all(|j| j.position.is_finite()))
+    );
+    assert_eq!(
+        allocations, 0,
+        "{allocations} allocations in 1,000 frames of six bodies"
+    );
+    // The counter itself works.
+    COUNTING.store(true, Relaxed);
+    let v = std::hint::black_box(vec![1u8; 64]);
+    COUNTING.store(false, Relaxed);
+    drop(v);
+    assert!(ALLOCATIONS.load(Relaxed) > 0);
+}

@@ -1,0 +1,30 @@
+//! Shared by the whole-command tests (`stream_*`, `capture_record`): the binary under
+//! test, the repository's fixtures, a free local port.
+#![allow(dead_code)]
+
+use std::net::UdpSocket;
+use std::path::Path;
+use std::process::Command;
+
+/// The `moodcast` binary cargo built for these tests.
+pub fn moodcast() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_moodcast"))
+}
+
+/// The path of `fixtures/REL` as a string argument.
+pub fn fixture(rel: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures")
+        .join(rel)
+        .display()
+        .to_string()
+}
+
+/// A UDP port on 127.0.0.1 nobody listens on (bound, then released).
+pub fn free_port() -> u16 {
+    UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}

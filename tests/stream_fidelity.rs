@@ -1,0 +1,80 @@
+//! `moodcast stream-fidelity`, whole command, on the repository's neutral fixtures (two
+//! Bandai Namco clips, two Kinect v2 recordings) with the shipped angry, happy and sad
+//! styles: the default delay d = 4 frames (133 ms at 30 fps) keeps the streaming error
+//! under half the style's effect and the jerk under 1.3 times the offline output's.
+
+mod cli_support;
+use cli_support::{fixture, moodcast};
+
+#[test]
+fn the_default_delay_keeps_the_error_and_jerk_within_bounds_on_the_fixtures() {
+    let json = tempfile::NamedTempFile::new().unwrap();
+    let out = moodcast()
+        .args(["stream-fidelity", "--latency", "0,4"])
+        .args([
+            fixture("bandai-namco/dataset-1_walk-left_normal_001.bvh"),
+            fixture("bandai-namco/dataset-1_bow_normal_001.bvh"),
+            fixture("kinect-v2/Ges01_wavehand.csv"),
+            fixture("kinect-v2/Rec01_joints.csv"),
+        ])
+        .args(["--json", &json.path().display().to_string()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("| predictive | 4 | 133 |"), "{table}");
+    let rows: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(json.path()).unwrap()).unwrap();
+    let row = |d: u64| {
+        rows.as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["latency_frames"] == d)
+            .unwrap_or_else(|| panic!("a row for d = {d}: {rows}"))
+            .clone()
+    };
+    let d4 = row(4);
+    assert!(d4["vs_offline"].as_f64().unwrap() < 0.5, "{d4}");
+    assert!(d4["jerk_ratio"].as_f64().unwrap() < 1.3, "{d4}");
+    assert!(d4["samples"].as_u64().unwrap() > 10_000, "{d4}");
+    // The centred stream (d = N/2 = 30) is the reference of the third column.
+    let centred = row(30);
+    assert_eq!(centred["vs_centred"].as_f64().unwrap(), 0.0);
+    // Less delay, more error: d = 0 is worse than d = 4, which is worse than centred.
+    let (e0, e4, e30) = (
+        row(0)["vs_offline"].as_f64().unwrap(),
+        d4["vs_offline"].as_f64().unwrap(),
+        centred["vs_offline"].as_f64().unwrap(),
+    );
+    assert!(e0 > e4 && e4 > e30, "{e0} {e4} {e30}");
+}
+
+#[test]
+fn bad_arguments_are_clear_errors() {
+    let out = moodcast()
+        .args([
+            "stream-fidelity",
+            "--analysis-window",
+            "kaiser",
+            &fixture("kinect-v2/Ges01_wavehand.csv"),
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("kaiser"));
+    let out = moodcast()
+        .args([
+            "stream-fidelity",
+            "--emotion",
+            "fear",
+            &fixture("kinect-v2/Ges01_wavehand.csv"),
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("fear"));
+}
