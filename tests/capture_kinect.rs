@@ -445,3 +445,25 @@ fn the_default_device_path_uses_nite_initialize_user_tracker() {
     drop(session);
     assert_eq!((hooks.frames_alive(), hooks.sessions()), (0, 0));
 }
+
+#[test]
+fn trackers_started_at_once_from_two_installs_each_find_their_own_data_folder() {
+    // NiTE2 reads NiTE2/ in the working directory, which all threads share: two threads
+    // creating trackers at once must each run in their own install's folder.
+    let installs = [
+        Redist::new("rate_hz 100\ncalibration_frames 0"),
+        Redist::new("rate_hz 100\ncalibration_frames 0"),
+    ];
+    std::thread::scope(|scope| {
+        for redist in &installs {
+            scope.spawn(move || {
+                let lib = NiteLibrary::load(&redist.library().display().to_string()).unwrap();
+                let session = lib.initialize().unwrap();
+                for i in 0..300 {
+                    let tracker = UserTracker::create(&session, None, 0.0);
+                    assert!(tracker.is_ok(), "creation {i}: {:?}", tracker.err());
+                }
+            });
+        }
+    });
+}

@@ -263,7 +263,9 @@ impl NiteLibrary {
     }
 
     /// The folder to run NiTE2's initialization in: `None` when the working directory has
-    /// `NiTE2/s.dat`, else the library's folder when it has one.
+    /// `NiTE2/s.dat`, else the library's folder when it has one. (The working directory
+    /// can change under another thread's [`NiteLibrary::in_data_dir`]; NiTE2 calls go
+    /// through that, which decides under its lock.)
     pub fn data_dir(&self) -> Result<Option<PathBuf>, NiteError> {
         let has_data = |d: &Path| d.join(DATA_FILE).is_file();
         let cwd = std::env::current_dir().ok();
@@ -297,9 +299,8 @@ impl NiteLibrary {
     pub fn initialize(self: &Arc<Self>) -> Result<NiteSession, NiteError> {
         let mut sessions = self.sessions.lock().unwrap_or_else(|e| e.into_inner());
         if *sessions == 0 {
-            let dir = self.data_dir()?;
             // SAFETY: NiteCAPI.h: `NiteStatus niteInitialize();`.
-            let status = in_dir(dir.as_deref(), || unsafe { (self.api.initialize)() })?;
+            let status = self.in_data_dir(|| unsafe { (self.api.initialize)() })?;
             if status != NITE_STATUS_OK {
                 return Err(call_error(
                     "niteInitialize",
@@ -327,32 +328,40 @@ fn mapped_path(name: &str) -> Option<PathBuf> {
         .map(PathBuf::from)
 }
 
-/// Runs `f` with the working directory set to `dir` (when given), restoring it after,
-/// under a process-wide lock (the working directory is shared by all threads).
-fn in_dir<T>(dir: Option<&Path>, f: impl FnOnce() -> T) -> Result<T, NiteError> {
-    static CWD_LOCK: Mutex<()> = Mutex::new(());
-    let _lock = CWD_LOCK.lock().unwrap_or_else(|e| e.into_inner());
-    let Some(dir) = dir else {
-        return Ok(f());
-    };
-    let previous = std::env::current_dir().map_err(|e| NiteError::WorkingDirectory {
-        dir: "(the current one)".into(),
-        error: e.to_string(),
-    })?;
-    std::env::set_current_dir(dir).map_err(|e| NiteError::WorkingDirectory {
-        dir: dir.display().to_string(),
-        error: e.to_string(),
-    })?;
-    struct Restore(PathBuf);
-    impl Drop for Restore {
-        fn drop(&mut self) {
-            if let Err(e) = std::env::set_current_dir(&self.0) {
-                tracing::error!("cannot change back to {}: {e}", self.0.display());
+/// Guards the working directory, which all threads share, while NiTE2 runs in its data
+/// folder.
+static CWD_LOCK: Mutex<()> = Mutex::new(());
+
+impl NiteLibrary {
+    /// Runs `f` in NiTE2's data folder ([`NiteLibrary::data_dir`]), restoring the working
+    /// directory after. The folder is chosen and entered under one process-wide lock:
+    /// choosing it outside would look at a working directory another thread has
+    /// borrowed for a moment (two trackers starting at once then read each other's
+    /// data).
+    fn in_data_dir<T>(&self, f: impl FnOnce() -> T) -> Result<T, NiteError> {
+        let _lock = CWD_LOCK.lock().unwrap_or_else(|e| e.into_inner());
+        let Some(dir) = self.data_dir()? else {
+            return Ok(f());
+        };
+        let previous = std::env::current_dir().map_err(|e| NiteError::WorkingDirectory {
+            dir: "(the current one)".into(),
+            error: e.to_string(),
+        })?;
+        std::env::set_current_dir(&dir).map_err(|e| NiteError::WorkingDirectory {
+            dir: dir.display().to_string(),
+            error: e.to_string(),
+        })?;
+        struct Restore(PathBuf);
+        impl Drop for Restore {
+            fn drop(&mut self) {
+                if let Err(e) = std::env::set_current_dir(&self.0) {
+                    tracing::error!("cannot change back to {}: {e}", self.0.display());
+                }
             }
         }
+        let _restore = Restore(previous);
+        Ok(f())
     }
-    let _restore = Restore(previous);
-    Ok(f())
 }
 
 /// NiTE2 initialized; `niteShutdown` when the last session is dropped.
@@ -433,7 +442,6 @@ impl UserTracker {
     ) -> Result<UserTracker, NiteError> {
         let lib = session.lib.clone();
         let api = lib.api;
-        let dir = lib.data_dir()?;
         let mut handle: NiteUserTrackerHandle = std::ptr::null_mut();
         let (call, status) = match cpp_device {
             Some(dev) => {
@@ -441,16 +449,15 @@ impl UserTracker {
                 // SAFETY: NiteCAPI.h: `niteInitializeUserTrackerByDevice(void* pDevice,
                 // NiteUserTrackerHandle*)` with an `openni::Device*`; `dev` has that
                 // class's layout (bindgen, from OpenNI.h) and outlives the tracker.
-                let status = in_dir(dir.as_deref(), || unsafe {
+                let status = lib.in_data_dir(|| unsafe {
                     (api.initialize_user_tracker_by_device)(dev_ptr, &mut handle)
                 })?;
                 ("niteInitializeUserTrackerByDevice", status)
             }
             None => {
                 // SAFETY: NiteCAPI.h: `niteInitializeUserTracker(NiteUserTrackerHandle*)`.
-                let status = in_dir(dir.as_deref(), || unsafe {
-                    (api.initialize_user_tracker)(&mut handle)
-                })?;
+                let status =
+                    lib.in_data_dir(|| unsafe { (api.initialize_user_tracker)(&mut handle) })?;
                 ("niteInitializeUserTracker", status)
             }
         };
