@@ -104,7 +104,7 @@ impl Stage for PassThrough {
 
 /// Writes frames somewhere (a recording, a CSV) as they pass. Errors end the pipeline:
 /// a recording that silently stopped would lose data.
-pub type FrameWriter = Box<dyn FnMut(&Frame) -> Result<(), FormatError> + Send>;
+pub type FrameHook = Box<dyn FnMut(&Frame) -> Result<(), FormatError> + Send>;
 
 /// Everything the pipeline needs besides the source, stage and sinks.
 #[derive(Default)]
@@ -114,9 +114,9 @@ pub struct PipelineOptions {
     /// Print a status line on stderr this often (`None`: never).
     pub status_interval: Option<Duration>,
     /// Writes the raw frames as captured (capture thread), e.g. `record`.
-    pub raw_writer: Option<FrameWriter>,
+    pub raw_writer: Option<FrameHook>,
     /// Writes the frames exactly as sent (sink thread), e.g. `stream --out`.
-    pub output_writer: Option<FrameWriter>,
+    pub output_writer: Option<FrameHook>,
     /// Live control commands for the stage.
     pub controls: Option<Receiver<ControlCommand>>,
 }
@@ -709,7 +709,7 @@ mod tests {
         )
         .unwrap();
         let mut n = 0;
-        let writer: FrameWriter = Box::new(move |_f| {
+        let writer: FrameHook = Box::new(move |_f| {
             n += 1;
             if n == 10 {
                 Err(FormatError::invalid("out.mcr", "disk full"))

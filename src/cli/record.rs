@@ -6,7 +6,7 @@ use crate::capture::{CaptureConfig, Source};
 use crate::config::Config;
 use crate::formats::FileKind;
 use crate::formats::recording::{RecordingHeader, RecordingWriter};
-use crate::pipeline::{self, FrameWriter, PassThrough, PipelineOptions, Stage};
+use crate::pipeline::{self, FrameHook, PassThrough, PipelineOptions, Stage};
 use crate::sink::{self, SinkConfig};
 use crate::telemetry::Telemetry;
 use anyhow::Context;
@@ -75,7 +75,7 @@ pub fn stylized_path(out: &Path) -> PathBuf {
     out.with_file_name(format!("{stem}.stylized.mcr"))
 }
 
-fn recording_writer(path: &Path, source: &dyn Source) -> anyhow::Result<FrameWriter> {
+fn recording_writer(path: &Path, source: &dyn Source) -> anyhow::Result<FrameHook> {
     let header = RecordingHeader::new(
         source.skeleton(),
         source.nominal_rate_hz(),
@@ -128,7 +128,7 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
 
     let raw = recording_writer(&out, source.as_ref())?;
     let telemetry = Arc::new(Telemetry::new());
-    let (stage, output): (Box<dyn Stage>, Option<FrameWriter>) =
+    let (stage, output): (Box<dyn Stage>, Option<FrameHook>) =
         if args.stylized || !args.osc.is_empty() {
             let stage = super::stream::build_style_stage(
                 &config,

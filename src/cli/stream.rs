@@ -3,7 +3,7 @@
 use crate::capture::open_source;
 use crate::capture::replay::ReplayOptions;
 use crate::config::Config;
-use crate::pipeline::{self, FrameWriter, PassThrough, PipelineOptions, Stage};
+use crate::pipeline::{self, FrameHook, PassThrough, PipelineOptions, Stage};
 use crate::sink::{self, SinkConfig};
 use crate::telemetry::Telemetry;
 use anyhow::Context;
@@ -294,7 +294,7 @@ fn preview_buffer(seconds: f64) -> SharedPreview {
 }
 
 /// A hook that copies frames into `preview`, then runs `next` (if any).
-fn keeping(preview: SharedPreview, mut next: Option<FrameWriter>) -> FrameWriter {
+fn keeping(preview: SharedPreview, mut next: Option<FrameHook>) -> FrameHook {
     Box::new(move |f| {
         if let Ok(mut p) = preview.lock() {
             p.keep(f);
@@ -312,7 +312,7 @@ pub fn output_writer(
     skeleton: &crate::skeleton::Skeleton,
     rate_hz: f64,
     source: &str,
-) -> anyhow::Result<FrameWriter> {
+) -> anyhow::Result<FrameHook> {
     use crate::formats::{
         FileKind,
         csv_export::CsvWriter,
