@@ -551,27 +551,23 @@ pub fn status_line(s: &TelemetrySnapshot, rate: f64, delay_ms: f64, style: &str)
 mod tests {
     use super::*;
     use crate::capture::replay::{ReplayOptions, ReplaySource};
-    use crate::skeleton::{Body, Clip, Joint};
+    use crate::skeleton::{Clip, Joint};
     use glam::DVec3;
     use std::sync::Mutex;
 
     fn clip(n: usize) -> Clip {
-        Clip {
-            skeleton: Skeleton::kinect_v2_arc(),
-            frames: (0..n)
-                .map(|i| Frame {
-                    time_us: i as i64 * 33_333,
-                    seq: i as u64,
-                    bodies: vec![Body {
-                        id: 1,
-                        joints: vec![Joint::tracked(DVec3::splat(i as f64)); 25],
-                    }],
-                    ..Frame::default()
-                })
-                .collect(),
-            rate_hz: 30.0,
-            source: "synthetic".into(),
-        }
+        Clip::single_body(
+            Skeleton::kinect_v2_arc(),
+            30.0,
+            1,
+            "synthetic",
+            (0..n).map(|i| {
+                (
+                    i as i64 * 33_333,
+                    vec![Joint::tracked(DVec3::splat(i as f64)); 25],
+                )
+            }),
+        )
     }
 
     /// A sink that keeps what it was given (and can be slow).

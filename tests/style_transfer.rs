@@ -91,33 +91,17 @@ fn free_hand_clip(times_s: &[f64], hand_x: impl Fn(f64) -> f64) -> Clip {
         ],
     )
     .unwrap();
-    let frames = times_s
-        .iter()
-        .enumerate()
-        .map(|(i, &t)| {
-            let root = DVec3::new(0.2 * t, 1.0, 2.0);
-            Frame {
-                time_us: (t * 1e6).round() as i64,
-                seq: i as u64,
-                bodies: vec![Body {
-                    id: 0,
-                    joints: vec![
-                        Joint::tracked(root),
-                        Joint::tracked(root + DVec3::new(-0.1, -0.05, 0.0)),
-                        Joint::tracked(root + DVec3::new(0.1, -0.05, 0.0)),
-                        Joint::tracked(root + DVec3::new(-0.3 + hand_x(t), 0.3, 0.0)),
-                    ],
-                }],
-                ..Frame::default()
-            }
-        })
-        .collect();
-    Clip {
-        skeleton: Arc::new(sk),
-        frames,
-        rate_hz: 30.0,
-        source: "synthetic".into(),
-    }
+    let poses = times_s.iter().map(|&t| {
+        let root = DVec3::new(0.2 * t, 1.0, 2.0);
+        let joints = vec![
+            Joint::tracked(root),
+            Joint::tracked(root + DVec3::new(-0.1, -0.05, 0.0)),
+            Joint::tracked(root + DVec3::new(0.1, -0.05, 0.0)),
+            Joint::tracked(root + DVec3::new(-0.3 + hand_x(t), 0.3, 0.0)),
+        ];
+        ((t * 1e6).round() as i64, joints)
+    });
+    Clip::single_body(Arc::new(sk), 30.0, 0, "synthetic", poses)
 }
 
 fn uniform(n: usize, rate: f64) -> Vec<f64> {
@@ -343,7 +327,7 @@ fn kinect_walk(frames: usize) -> Clip {
             _ => DVec3::ZERO,
         }
     }
-    let frames = (0..frames)
+    let frames: Vec<(i64, Vec<Joint>)> = (0..frames)
         .map(|i| {
             let t = i as f64 / 30.0;
             let yaw = 0.3 * t;
@@ -362,20 +346,10 @@ fn kinect_walk(frames: usize) -> Clip {
                     Joint::tracked(centre + q * p)
                 })
                 .collect();
-            Frame {
-                time_us: (t * 1e6).round() as i64,
-                seq: i as u64,
-                bodies: vec![Body { id: 3, joints }],
-                ..Frame::default()
-            }
+            ((t * 1e6).round() as i64, joints)
         })
         .collect();
-    Clip {
-        skeleton: sk,
-        frames,
-        rate_hz: 30.0,
-        source: "kinect-walk".into(),
-    }
+    Clip::single_body(sk, 30.0, 3, "kinect-walk", frames)
 }
 
 #[test]

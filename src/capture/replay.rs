@@ -211,26 +211,22 @@ impl Source for ReplaySource {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::skeleton::{Body, Joint};
+    use crate::skeleton::Joint;
     use glam::DVec3;
 
     fn clip(n: usize) -> Clip {
-        Clip {
-            skeleton: Skeleton::kinect_v2_arc(),
-            frames: (0..n)
-                .map(|i| Frame {
-                    time_us: 1_000_000 + i as i64 * 10_000,
-                    seq: i as u64,
-                    bodies: vec![Body {
-                        id: 0,
-                        joints: vec![Joint::tracked(DVec3::splat(i as f64)); 25],
-                    }],
-                    ..Frame::default()
-                })
-                .collect(),
-            rate_hz: 100.0,
-            source: "test".into(),
-        }
+        Clip::single_body(
+            Skeleton::kinect_v2_arc(),
+            100.0,
+            0,
+            "test",
+            (0..n).map(|i| {
+                (
+                    1_000_000 + i as i64 * 10_000,
+                    vec![Joint::tracked(DVec3::splat(i as f64)); 25],
+                )
+            }),
+        )
     }
 
     fn drain(src: &mut ReplaySource, max: usize) -> Vec<Frame> {

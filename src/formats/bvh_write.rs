@@ -403,11 +403,11 @@ fn write_joint(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::skeleton::{Frame, Skeleton};
+    use crate::skeleton::Skeleton;
 
     fn clip(frames: usize) -> Clip {
         let sk = Skeleton::kinect_v2_arc();
-        let frames = (0..frames)
+        let frames: Vec<(i64, Vec<Joint>)> = (0..frames)
             .map(|k| {
                 let t = k as f64 / 30.0;
                 let joints = crate::skeleton::KinectJoint::ALL
@@ -423,20 +423,10 @@ mod tests {
                         )
                     })
                     .collect();
-                Frame {
-                    time_us: (t * 1e6) as i64,
-                    seq: k as u64,
-                    bodies: vec![Body { id: 2, joints }],
-                    ..Frame::default()
-                }
+                ((t * 1e6) as i64, joints)
             })
             .collect();
-        Clip {
-            skeleton: sk,
-            frames,
-            rate_hz: 30.0,
-            source: "test".into(),
-        }
+        Clip::single_body(sk, 30.0, 2, "test", frames)
     }
 
     #[test]

@@ -188,6 +188,33 @@ pub struct Clip {
 }
 
 impl Clip {
+    /// A clip of one body with id `id`, from `(time_us, joints)` per frame, sequence
+    /// numbers counting from 0: synthetic motion for tests, benchmarks and examples.
+    pub fn single_body(
+        skeleton: Arc<Skeleton>,
+        rate_hz: f64,
+        id: u32,
+        source: impl Into<String>,
+        poses: impl IntoIterator<Item = (i64, Vec<Joint>)>,
+    ) -> Clip {
+        let frames = poses
+            .into_iter()
+            .enumerate()
+            .map(|(i, (time_us, joints))| Frame {
+                time_us,
+                seq: i as u64,
+                bodies: vec![Body { id, joints }],
+                ..Frame::default()
+            })
+            .collect();
+        Clip {
+            skeleton,
+            frames,
+            rate_hz,
+            source: source.into(),
+        }
+    }
+
     /// Duration from the first to the last frame, seconds.
     pub fn duration_s(&self) -> f64 {
         match (self.frames.first(), self.frames.last()) {

@@ -584,30 +584,20 @@ mod tests {
                 AnkleRight | FootRight => DVec3::new(0.1, 0.08, 0.0),
             }
         };
-        let frames = (0..n)
-            .map(|i| {
+        Clip::single_body(
+            Skeleton::kinect_v2_arc(),
+            rate,
+            4,
+            "synthetic",
+            (0..n).map(|i| {
                 let t = i as f64 / rate;
-                Frame {
-                    time_us: (t * 1e6).round() as i64,
-                    seq: i as u64,
-                    bodies: vec![Body {
-                        id: 4,
-                        joints: KinectJoint::ALL
-                            .iter()
-                            .map(|&j| Joint::tracked(f(i, t, j, rest(j))))
-                            .collect(),
-                    }],
-                    captured: None,
-                    style: StyleTag::default(),
-                }
-            })
-            .collect();
-        Clip {
-            skeleton: Skeleton::kinect_v2_arc(),
-            frames,
-            rate_hz: rate,
-            source: "synthetic".into(),
-        }
+                let joints = KinectJoint::ALL
+                    .iter()
+                    .map(|&j| Joint::tracked(f(i, t, j, rest(j))))
+                    .collect();
+                ((t * 1e6).round() as i64, joints)
+            }),
+        )
     }
 
     fn close(a: Option<f64>, b: f64, tol: f64) -> bool {

@@ -538,7 +538,7 @@ pub fn learn_pairs_file(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::skeleton::{Body, Frame, Joint, Skeleton};
+    use crate::skeleton::{Joint, Skeleton};
     use glam::DVec3;
     use std::f64::consts::PI;
 
@@ -570,25 +570,15 @@ mod tests {
                 DVec3::new(x, y, 2.0)
             })
             .collect();
-        let frames = (0..frames)
+        let frames: Vec<(i64, Vec<Joint>)> = (0..frames)
             .map(|i| {
                 let t = i as f64 / 30.0;
                 let mut joints: Vec<Joint> = base.iter().map(|p| Joint::tracked(*p)).collect();
                 joints[KinectJoint::HandLeft.index()].position.x += amp * (2.0 * PI * hz * t).sin();
-                Frame {
-                    time_us: (t * 1e6).round() as i64,
-                    seq: i as u64,
-                    bodies: vec![Body { id: 1, joints }],
-                    ..Frame::default()
-                }
+                ((t * 1e6).round() as i64, joints)
             })
             .collect();
-        Clip {
-            skeleton: sk,
-            frames,
-            rate_hz: 30.0,
-            source: format!("swing {hz} Hz x{amp}"),
-        }
+        Clip::single_body(sk, 30.0, 1, format!("swing {hz} Hz x{amp}"), frames)
     }
 
     #[test]

@@ -712,7 +712,7 @@ fn detrend(x: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::skeleton::StyleTag;
+
     use std::sync::Arc;
 
     /// A Kinect v2 body walking in place (or along +X when `speed` > 0): every joint at
@@ -743,7 +743,7 @@ mod tests {
                 AnkleRight | FootRight => DVec3::new(0.1, 0.08, 0.0),
             }
         };
-        let frames = (0..n)
+        let frames: Vec<(i64, Vec<Joint>)> = (0..n)
             .map(|i| {
                 let t = i as f64 / rate;
                 let ph = std::f64::consts::TAU * t / period_s;
@@ -774,21 +774,10 @@ mod tests {
                         Joint::tracked(swung + bounce + DVec3::X * speed * t)
                     })
                     .collect();
-                Frame {
-                    time_us: (t * 1e6).round() as i64,
-                    seq: i as u64,
-                    bodies: vec![Body { id: 1, joints }],
-                    captured: None,
-                    style: StyleTag::default(),
-                }
+                ((t * 1e6).round() as i64, joints)
             })
             .collect();
-        Clip {
-            skeleton: sk,
-            frames,
-            rate_hz: rate,
-            source: "synthetic".into(),
-        }
+        Clip::single_body(sk, rate, 1, "synthetic", frames)
     }
 
     #[test]

@@ -330,33 +330,22 @@ impl LocalTracks {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::skeleton::{Body, Frame, Joint};
+    use crate::skeleton::Joint;
 
     fn clip(times_us: &[i64]) -> Clip {
         let sk = Skeleton::kinect_v2_arc();
-        let frames = times_us
+        let frames: Vec<(i64, Vec<Joint>)> = times_us
             .iter()
-            .enumerate()
-            .map(|(i, &t)| {
+            .map(|&t| {
                 let mut joints = vec![Joint::tracked(DVec3::new(0.0, 1.0, 2.0)); 25];
                 joints[KinectJoint::HipLeft.index()].position = DVec3::new(-0.1, 1.0, 2.0);
                 joints[KinectJoint::HipRight.index()].position = DVec3::new(0.1, 1.0, 2.0);
                 joints[KinectJoint::HandLeft.index()].position =
                     DVec3::new(-0.5, 1.0 + t as f64 * 1e-6, 2.0);
-                Frame {
-                    time_us: t,
-                    seq: i as u64,
-                    bodies: vec![Body { id: 7, joints }],
-                    ..Frame::default()
-                }
+                (t, joints)
             })
             .collect();
-        Clip {
-            skeleton: sk,
-            frames,
-            rate_hz: 30.0,
-            source: "test".into(),
-        }
+        Clip::single_body(sk, 30.0, 7, "test", frames)
     }
 
     #[test]
