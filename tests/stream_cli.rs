@@ -1,7 +1,7 @@
 //! Whole-command tests of `moodcast stream`: the real binary, a real UDP socket.
 
 mod cli_support;
-use cli_support::{fixture, moodcast};
+use cli_support::{fast_replay, fixture, moodcast};
 
 use std::net::UdpSocket;
 use std::path::Path;
@@ -17,15 +17,7 @@ fn with_no_receiver_listening_stream_still_runs_to_the_end() {
         .unwrap()
         .port();
     let stats = tempfile::NamedTempFile::new().unwrap();
-    let out = moodcast()
-        .args([
-            "stream",
-            "--source",
-            &fixture("kinect-v2/Ges01_wavehand.csv"),
-            "--speed",
-            "0",
-            "--no-status",
-        ])
+    let out = fast_replay()
         .args(["--osc", &format!("127.0.0.1:{port}")])
         .args(["--stats-json", &stats.path().display().to_string()])
         .output()
@@ -97,15 +89,7 @@ fn stream_out_writes_what_was_sent_and_it_replays() {
         .local_addr()
         .unwrap()
         .port();
-    let out = moodcast()
-        .args([
-            "stream",
-            "--source",
-            &fixture("kinect-v2/Ges01_wavehand.csv"),
-            "--speed",
-            "0",
-            "--no-status",
-        ])
+    let out = fast_replay()
         .args([
             "--osc",
             &format!("127.0.0.1:{port}"),
@@ -280,15 +264,7 @@ fn stream_preview_renders_the_first_seconds_of_input_beside_output() {
         .local_addr()
         .unwrap()
         .port();
-    let out = moodcast()
-        .args([
-            "stream",
-            "--source",
-            &fixture("kinect-v2/Ges01_wavehand.csv"),
-            "--speed",
-            "0",
-            "--no-status",
-        ])
+    let out = fast_replay()
         .args(["--osc", &format!("127.0.0.1:{port}")])
         .args([
             "--preview",

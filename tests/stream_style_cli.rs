@@ -3,7 +3,7 @@
 //! counters, and the style flags are checked with the config key in the error.
 
 mod cli_support;
-use cli_support::{fixture, moodcast};
+use cli_support::{fast_replay, fixture, moodcast};
 
 use std::net::UdpSocket;
 use std::path::Path;
@@ -109,15 +109,7 @@ fn style_flags_out_of_range_name_their_config_key() {
         ),
         (vec!["--emotion", "fear"], "fear"),
     ] {
-        let out = moodcast()
-            .args([
-                "stream",
-                "--source",
-                &fixture("kinect-v2/Ges01_wavehand.csv"),
-                "--speed",
-                "0",
-                "--no-status",
-            ])
+        let out = fast_replay()
             .args(["--control-port", "0"])
             .args(&flags)
             .output()

@@ -28,3 +28,18 @@ pub fn free_port() -> u16 {
         .unwrap()
         .port()
 }
+
+/// `moodcast stream` of the bundled Kinect wave (154 frames) as fast as possible, no
+/// status line; add the flags under test.
+pub fn fast_replay() -> Command {
+    let mut c = moodcast();
+    c.args([
+        "stream",
+        "--source",
+        &fixture("kinect-v2/Ges01_wavehand.csv"),
+        "--speed",
+        "0",
+        "--no-status",
+    ]);
+    c
+}
