@@ -1,7 +1,8 @@
 //! The OSC control port of `moodcast stream`, whole command, real UDP on 127.0.0.1: a
 //! burst of 10,000 random datagrams does not stop or stall the stream, every one is
 //! counted, and well-formed commands that follow still take effect; a stream started
-//! neutral with a control port switches to an emotion sent by liblo's `oscsend`.
+//! neutral with a control port switches to an emotion sent by liblo's `oscsend`; keys typed
+//! on a terminal (a pseudo-terminal here) switch the emotion and step the intensity.
 
 mod cli_support;
 use cli_support::{fixture, free_port, moodcast};
@@ -57,6 +58,10 @@ struct Running {
 }
 
 fn start(style_args: &[&str]) -> Running {
+    start_with_stdin(style_args, Stdio::null())
+}
+
+fn start_with_stdin(style_args: &[&str], stdin: Stdio) -> Running {
     let receiver = UdpSocket::bind("127.0.0.1:0").unwrap();
     receiver
         .set_read_timeout(Some(Duration::from_millis(50)))
@@ -76,6 +81,7 @@ fn start(style_args: &[&str]) -> Running {
         .args(["--control-port", &control_port.to_string()])
         .args(["--osc", &format!("127.0.0.1:{out_port}")])
         .args(["--stats-json", &stats.path().display().to_string()])
+        .stdin(stdin)
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
@@ -270,4 +276,72 @@ fn a_neutral_start_with_a_control_port_switches_to_an_emotion_sent_by_oscsend() 
         "the streaming stage ran"
     );
     assert_eq!(summary["telemetry"]["control_applied"], 2, "{summary}");
+}
+
+/// A pseudo-terminal: (the controlling side, the terminal side the child reads).
+#[cfg(unix)]
+fn pty() -> (std::fs::File, std::os::fd::OwnedFd) {
+    use std::os::fd::FromRawFd;
+    let (mut master, mut slave) = (0, 0);
+    // SAFETY: openpty writes two new descriptors into the two ints; the name, termios and
+    // window size arguments may be null.
+    let r = unsafe {
+        libc::openpty(
+            &mut master,
+            &mut slave,
+            std::ptr::null_mut(),
+            std::ptr::null(),
+            std::ptr::null(),
+        )
+    };
+    assert_eq!(r, 0, "openpty: {}", std::io::Error::last_os_error());
+    // SAFETY: both descriptors were just opened by openpty and are owned by nobody else.
+    unsafe {
+        (
+            std::fs::File::from_raw_fd(master),
+            std::os::fd::OwnedFd::from_raw_fd(slave),
+        )
+    }
+}
+
+#[cfg(unix)]
+#[test]
+fn keys_on_a_terminal_switch_the_emotion_and_step_the_intensity() {
+    use std::io::Write;
+    let (mut terminal, child_side) = pty();
+    let Running {
+        receiver,
+        stats,
+        mut child,
+        ..
+    } = start_with_stdin(
+        &["--emotion", "angry", "--crossfade", "0.1"],
+        Stdio::from(child_side),
+    );
+    let (before, frames) = listen(&receiver, Duration::from_millis(700));
+    assert!(frames >= 10, "the stream runs: {frames} frames");
+    assert!(before.iter().all(|(e, _)| e == "angry"), "{before:?}");
+    // Keys: 1 is the configured style (angry), then happy, sad, ...; '-' steps the
+    // intensity down by 0.1.
+    terminal.write_all(b"2").unwrap();
+    let (after, _) = listen(&receiver, Duration::from_millis(600));
+    assert_eq!(
+        after.last().map(|(e, _)| e.as_str()),
+        Some("happy"),
+        "{after:?}"
+    );
+    terminal.write_all(b"--").unwrap();
+    let (stepped, _) = listen(&receiver, Duration::from_millis(600));
+    let last = stepped.last().cloned().unwrap();
+    assert_eq!(last.0, "happy");
+    assert!((last.1 - 0.8).abs() < 1e-6, "{stepped:?}");
+
+    Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(child.wait().unwrap().success());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(stats.path()).unwrap()).unwrap();
+    assert_eq!(summary["telemetry"]["control_applied"], 3, "{summary}");
 }
