@@ -98,7 +98,11 @@ fn run_at(bencher: Bencher, bodies: usize, styled: bool, speed: f64, frames: usi
                 Arc::new(Telemetry::new()),
             )
             .expect("the pipeline runs");
-            assert_eq!(summary.telemetry.sent, frames as u64);
+            // The styled stage also sends d flushed frames after the source ends.
+            assert_eq!(
+                summary.telemetry.sent,
+                (frames + summary.algorithmic_latency_frames) as u64
+            );
             if speed > 0.0 {
                 let l = &summary.telemetry.latency;
                 eprintln!(

@@ -82,6 +82,8 @@ pub trait Stage: Send {
     fn describe(&self) -> String;
 
     /// The algorithmic delay, frames: the output of frame t holds the motion of t - d.
+    /// When a source ends by itself (a replay, not a stop), [`run`] processes d empty
+    /// frames more, one period apart, so that the last d frames of motion are sent too.
     fn latency_frames(&self) -> usize {
         0
     }
@@ -197,12 +199,20 @@ impl Summary {
     pub fn report(&self) -> String {
         let t = &self.telemetry;
         let mut s = format!(
-            "{} frames captured, {} processed, {} sent ({} body-frames, up to {} bodies) in {:.2} s ({:.1} frames/s)\n\
+            "{} frames captured, {} processed{}, {} sent ({} body-frames, up to {} bodies) in {:.2} s ({:.1} frames/s)\n\
              dropped: {} at capture -> process, {} at process -> send\n\
              stage: {}\n\
              capture -> send latency: p50 {}, p99 {}, max {}, beyond the algorithmic delay of {} frames = {:.0} ms at {:.1} Hz",
             t.captured,
             t.processed,
+            if t.flushed > 0 {
+                format!(
+                    " ({} empty after the source ended, to let the delayed motion out)",
+                    t.flushed
+                )
+            } else {
+                String::new()
+            },
             t.sent,
             t.body_frames,
             t.bodies_max,
@@ -386,7 +396,39 @@ pub fn run(
                     // The label shows the intensity to 2 decimals: it is rewritten (in
                     // place, no allocation once long enough) only when that changes.
                     let mut last_style: Option<(Option<Arc<str>>, i32)> = None;
-                    for mut frame in rx.iter() {
+                    let mut incoming = rx.iter();
+                    // (time, seq) of the last frame from the source.
+                    let mut last_in: Option<(i64, u64)> = None;
+                    let mut flushed = 0usize;
+                    loop {
+                        let mut frame = match incoming.next() {
+                            Some(f) => {
+                                last_in = Some((f.time_us, f.seq));
+                                f
+                            }
+                            // The source has ended (and was not stopped): the stage shows
+                            // the motion of d frames ago, so run it on d empty frames, one
+                            // period apart, for the last d frames of motion to leave too.
+                            None => match last_in {
+                                Some((time_us, seq))
+                                    if flushed < latency_frames
+                                        && nominal_rate_hz > 0.0
+                                        && !stop.load(Relaxed) =>
+                                {
+                                    flushed += 1;
+                                    t.flushed.fetch_add(1, Relaxed);
+                                    Frame {
+                                        time_us: time_us
+                                            + (flushed as f64 * 1e6 / nominal_rate_hz).round()
+                                                as i64,
+                                        seq: seq + flushed as u64,
+                                        captured: Some(CaptureStamp::now()),
+                                        ..Frame::default()
+                                    }
+                                }
+                                _ => break,
+                            },
+                        };
                         if let Some(c) = &controls {
                             while let Ok(cmd) = c.try_recv() {
                                 stage.control(&cmd);
@@ -551,7 +593,7 @@ pub fn status_line(s: &TelemetrySnapshot, rate: f64, delay_ms: f64, style: &str)
 mod tests {
     use super::*;
     use crate::capture::replay::{ReplayOptions, ReplaySource};
-    use crate::skeleton::{Clip, Joint};
+    use crate::skeleton::{Body, Clip, Joint};
     use glam::DVec3;
     use std::sync::Mutex;
 
@@ -582,10 +624,11 @@ mod tests {
         }
         fn send(&mut self, frame: &Frame, _skeleton: &Skeleton) {
             std::thread::sleep(self.delay);
-            self.seen
-                .lock()
-                .unwrap()
-                .push((frame.seq, frame.bodies[0].joints[0].position.x));
+            let x = frame
+                .bodies
+                .first()
+                .map_or(f64::NAN, |b| b.joints[0].position.x);
+            self.seen.lock().unwrap().push((frame.seq, x));
         }
         fn stats(&self) -> SinkStats {
             SinkStats {
@@ -593,6 +636,75 @@ mod tests {
                 ..SinkStats::default()
             }
         }
+    }
+
+    /// A stage that shows the bodies of `d` frames ago (a plain delay line).
+    struct Delay {
+        d: usize,
+        line: std::collections::VecDeque<Vec<Body>>,
+    }
+
+    impl Stage for Delay {
+        fn process(&mut self, frame: &mut Frame) {
+            self.line.push_back(std::mem::take(&mut frame.bodies));
+            if self.line.len() > self.d {
+                frame.bodies = self.line.pop_front().unwrap_or_default();
+            }
+        }
+        fn describe(&self) -> String {
+            format!("delay {}", self.d)
+        }
+        fn latency_frames(&self) -> usize {
+            self.d
+        }
+    }
+
+    #[test]
+    fn a_stage_with_a_delay_is_flushed_when_the_source_ends() {
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let src = ReplaySource::new(
+            clip(10),
+            ReplayOptions {
+                speed: 0.0,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let summary = run(
+            Box::new(src),
+            Box::new(Delay {
+                d: 3,
+                line: Default::default(),
+            }),
+            vec![Box::new(Collect {
+                seen: seen.clone(),
+                delay: Duration::ZERO,
+            })],
+            PipelineOptions {
+                queue_frames: 4,
+                ..Default::default()
+            },
+            Arc::new(AtomicBool::new(false)),
+            Arc::new(Telemetry::new()),
+        )
+        .unwrap();
+        let seen = seen.lock().unwrap().clone();
+        // 10 frames in, 3 more out: every body arrives, 3 frames late.
+        assert_eq!(seen.len(), 13, "{seen:?}");
+        assert!(
+            seen.iter()
+                .enumerate()
+                .all(|(i, &(seq, _))| seq == i as u64)
+        );
+        assert!(seen[..3].iter().all(|(_, x)| x.is_nan()));
+        let xs: Vec<f64> = seen[3..].iter().map(|&(_, x)| x).collect();
+        assert_eq!(xs, (0..10).map(f64::from).collect::<Vec<_>>());
+        let t = summary.telemetry;
+        assert_eq!(
+            (t.captured, t.processed, t.sent, t.flushed),
+            (10, 13, 13, 3)
+        );
+        assert!(summary.report().contains("3 empty after the source ended"));
     }
 
     fn run_clip(n: usize, speed: f64, delay: Duration, queue: usize) -> (Summary, Vec<(u64, f64)>) {

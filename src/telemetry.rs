@@ -131,8 +131,11 @@ pub struct Telemetry {
     pub captured: AtomicU64,
     /// Frames dropped because the capture -> process queue was full (oldest dropped).
     pub dropped_capture: AtomicU64,
-    /// Frames the process stage handled.
+    /// Frames the process stage handled (the flushed ones included).
     pub processed: AtomicU64,
+    /// Empty frames the process stage ran after the source ended, one period apart, so
+    /// that the last d frames of motion leave too (d = the stage's algorithmic delay).
+    pub flushed: AtomicU64,
     /// Frames dropped because the process -> sink queue was full (oldest dropped).
     pub dropped_process: AtomicU64,
     /// Frames handed to every sink.
@@ -204,6 +207,7 @@ impl Telemetry {
             bodies_now: self.bodies_now.load(Relaxed),
             bodies_max: self.bodies_max.load(Relaxed),
             frames_with_bad_joints: self.frames_with_bad_joints.load(Relaxed),
+            flushed: self.flushed.load(Relaxed),
             joints_held: self.joints_held.load(Relaxed),
             bodies_started: self.bodies_started.load(Relaxed),
             bodies_released: self.bodies_released.load(Relaxed),
@@ -230,6 +234,7 @@ pub struct TelemetrySnapshot {
     pub bodies_now: u64,
     pub bodies_max: u64,
     pub frames_with_bad_joints: u64,
+    pub flushed: u64,
     pub joints_held: u64,
     pub bodies_started: u64,
     pub bodies_released: u64,

@@ -1,6 +1,6 @@
 //! The OSC control port of `moodcast stream`, whole command, real UDP on 127.0.0.1: a
-//! burst of 10,000 random datagrams does not stop or stall the stream, every one is
-//! counted, and well-formed commands that follow still take effect; a stream started
+//! burst of 10,000 random datagrams does not stop or stall the stream, every one that
+//! reaches the socket is counted, and well-formed commands that follow still take effect; a stream started
 //! neutral with a control port switches to an emotion sent by liblo's `oscsend`; keys typed
 //! on a terminal (a pseudo-terminal here) switch the emotion and step the intensity.
 

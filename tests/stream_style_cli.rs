@@ -41,9 +41,16 @@ fn a_styled_stream_is_delayed_by_d_finite_and_reported() {
     );
     let (sent, _) = moodcast::formats::read_clip(&out_path, &Default::default()).unwrap();
     let (orig, _) = moodcast::formats::read_clip(Path::new(&input), &Default::default()).unwrap();
-    assert_eq!(sent.frames.len(), orig.frames.len());
-    for (i, (s, o)) in sent.frames.iter().zip(&orig.frames).enumerate() {
-        assert_eq!(s.time_us, o.time_us, "frame {i} keeps its time");
+    // d = 2 more frames than the input: after the source ends, two empty frames one
+    // period apart let the last two frames of motion out.
+    assert_eq!(sent.frames.len(), orig.frames.len() + 2);
+    let last = orig.frames.last().unwrap().time_us;
+    for (i, s) in sent.frames.iter().enumerate() {
+        let time_us = match orig.frames.get(i) {
+            Some(o) => o.time_us,
+            None => last + ((i + 1 - orig.frames.len()) as f64 * 1e6 / orig.rate_hz).round() as i64,
+        };
+        assert_eq!(s.time_us, time_us, "frame {i} keeps its time");
         assert_eq!(
             s.bodies.len(),
             usize::from(i >= 2),
@@ -72,6 +79,11 @@ fn a_styled_stream_is_delayed_by_d_finite_and_reported() {
     );
     let t = &summary["telemetry"];
     assert_eq!(t["bodies_started"], 1, "{t}");
+    assert_eq!(
+        (t["captured"].as_u64(), t["sent"].as_u64()),
+        (Some(154), Some(156))
+    );
+    assert_eq!(t["flushed"], 2, "{t}");
     assert!(
         t["joints_held"].as_u64().unwrap() > 0,
         "the fixture has inferred joints: {t}"

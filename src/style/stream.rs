@@ -19,7 +19,9 @@
 //! trajectory, the heading, orientations, confidences and tracking states, and which
 //! bodies are present (a body appears `d` frames after it was first seen and stays `d`
 //! frames after it was last seen). The frame keeps its own time, sequence number and
-//! capture stamp, so latency figures measure the processing beyond `d`.
+//! capture stamp, so latency figures measure the processing beyond `d`. When a replay
+//! ends, the pipeline runs `d` empty frames more, one period apart: the bodies stay for
+//! them, so the last `d` frames of motion leave too.
 //! [`crate::pipeline::Stage::latency_frames`] reports `d`.
 //!
 //! The analysis window and the default `d` come from `moodcast stream-fidelity` on the
