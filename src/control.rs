@@ -689,8 +689,12 @@ mod tests {
         );
     }
 
-    #[test]
-    fn a_full_queue_drops_and_counts() {
+    /// A command sink at intensity 1 without a style library, its queue and counters.
+    fn test_sink() -> (
+        CommandSink,
+        crossbeam_channel::Receiver<ControlCommand>,
+        Arc<Telemetry>,
+    ) {
         let (tx, rx) = channel();
         let telemetry = Arc::new(Telemetry::new());
         let sink = CommandSink::new(
@@ -699,6 +703,12 @@ mod tests {
             telemetry.clone(),
             None,
         );
+        (sink, rx, telemetry)
+    }
+
+    #[test]
+    fn a_full_queue_drops_and_counts() {
+        let (sink, rx, telemetry) = test_sink();
         for _ in 0..CONTROL_QUEUE + 5 {
             sink.send(ControlCommand::Bypass(true));
         }
@@ -709,14 +719,7 @@ mod tests {
 
     #[test]
     fn the_port_forwards_commands_and_counts_junk() {
-        let (tx, rx) = channel();
-        let telemetry = Arc::new(Telemetry::new());
-        let sink = CommandSink::new(
-            tx,
-            Arc::new(ControlState::new(1.0)),
-            telemetry.clone(),
-            None,
-        );
+        let (sink, rx, telemetry) = test_sink();
         let port = ControlPort::start(
             &ControlConfig {
                 port: 0,
