@@ -57,6 +57,23 @@ struct Running {
     child: std::process::Child,
 }
 
+/// Stops the stream with SIGINT (as Ctrl-C does), checks it exits cleanly within 10 s,
+/// and returns the summary it wrote.
+fn interrupt(mut child: std::process::Child, stats: &tempfile::NamedTempFile) -> serde_json::Value {
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let t = Instant::now();
+    while child.try_wait().unwrap().is_none() && t.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let status = child.wait().unwrap();
+    assert!(status.success(), "{status}");
+    serde_json::from_str(&std::fs::read_to_string(stats.path()).unwrap()).unwrap()
+}
+
 fn start(style_args: &[&str]) -> Running {
     start_with_stdin(style_args, Stdio::null())
 }
@@ -99,7 +116,7 @@ fn a_burst_of_random_datagrams_keeps_the_stream_running_and_is_counted() {
         receiver,
         control_port,
         stats,
-        mut child,
+        child,
     } = start(&["--emotion", "angry", "--crossfade", "0.2"]);
     // Running: frames arrive at about 30 a second.
     let (before, frames_before) = listen(&receiver, Duration::from_millis(800));
@@ -168,19 +185,7 @@ fn a_burst_of_random_datagrams_keeps_the_stream_running_and_is_counted() {
     );
     assert!((after.last().unwrap().1 - 0.5).abs() < 1e-6, "{after:?}");
 
-    let killed = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
-    let t = Instant::now();
-    while child.try_wait().unwrap().is_none() && t.elapsed() < Duration::from_secs(10) {
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let status = child.wait().unwrap();
-    assert!(status.success());
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(stats.path()).unwrap()).unwrap();
+    let summary = interrupt(child, &stats);
     let t = &summary["telemetry"];
     let malformed = t["control_malformed"].as_u64().unwrap();
     // Every junk datagram the kernel delivered is counted (UDP may drop some of a burst
@@ -230,7 +235,7 @@ fn a_neutral_start_with_a_control_port_switches_to_an_emotion_sent_by_oscsend() 
         receiver,
         control_port,
         stats,
-        mut child,
+        child,
     } = start(&["--emotion", "neutral", "--crossfade", "0.3"]);
     let (before, frames_before) = listen(&receiver, Duration::from_millis(700));
     assert!(
@@ -264,13 +269,7 @@ fn a_neutral_start_with_a_control_port_switches_to_an_emotion_sent_by_oscsend() 
         "a cross-fade, not a jump: {ramp:?}"
     );
 
-    Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(child.wait().unwrap().success());
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(stats.path()).unwrap()).unwrap();
+    let summary = interrupt(child, &stats);
     assert_eq!(
         summary["algorithmic_latency_frames"], 4,
         "the streaming stage ran"
@@ -312,7 +311,7 @@ fn keys_on_a_terminal_switch_the_emotion_and_step_the_intensity() {
     let Running {
         receiver,
         stats,
-        mut child,
+        child,
         ..
     } = start_with_stdin(
         &["--emotion", "angry", "--crossfade", "0.1"],
@@ -336,12 +335,6 @@ fn keys_on_a_terminal_switch_the_emotion_and_step_the_intensity() {
     assert_eq!(last.0, "happy");
     assert!((last.1 - 0.8).abs() < 1e-6, "{stepped:?}");
 
-    Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(child.wait().unwrap().success());
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(stats.path()).unwrap()).unwrap();
+    let summary = interrupt(child, &stats);
     assert_eq!(summary["telemetry"]["control_applied"], 3, "{summary}");
 }
