@@ -413,3 +413,20 @@ fn a_port_in_use_is_a_clear_error() {
         "{e}"
     );
 }
+
+#[test]
+fn the_senders_rate_comes_from_the_config_and_is_checked() {
+    assert_eq!(bind().nominal_rate_hz(), 30.0, "Kinect senders by default");
+    let at_60 = CaptureConfig {
+        osc_rate_hz: 60.0,
+        ..CaptureConfig::default()
+    };
+    assert_eq!(OscSource::bind(0, &at_60).unwrap().nominal_rate_hz(), 60.0);
+    let e = moodcast::config::Config::from_toml("[capture]\nosc_rate_hz = 0.0\n", "live.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("live.toml") && e.contains("capture.osc_rate_hz") && e.contains("1..=1000"),
+        "{e}"
+    );
+}

@@ -88,6 +88,9 @@ pub struct CaptureConfig {
     pub device_uri: String,
     /// Address the `osc:PORT` source binds to (127.0.0.1 unless you need other machines).
     pub osc_bind: String,
+    /// The frame rate the `osc:PORT` sender sends at, Hz: the streaming style stage's
+    /// sample grid (its frequency bins) assumes it. 30 for Kinect-based senders.
+    pub osc_rate_hz: f64,
 }
 
 impl Default for CaptureConfig {
@@ -96,6 +99,7 @@ impl Default for CaptureConfig {
             nite2_path: String::new(),
             device_uri: String::new(),
             osc_bind: "127.0.0.1".into(),
+            osc_rate_hz: 30.0,
         }
     }
 }
@@ -107,6 +111,13 @@ impl CaptureConfig {
                 "capture.osc_bind",
                 format!("{:?}", self.osc_bind),
                 "an IP address such as 127.0.0.1",
+            ));
+        }
+        if !(self.osc_rate_hz.is_finite() && (1.0..=1000.0).contains(&self.osc_rate_hz)) {
+            return Err(KeyError::new(
+                "capture.osc_rate_hz",
+                self.osc_rate_hz,
+                "the sender's frame rate in Hz, 1..=1000 (30 for a Kinect)",
             ));
         }
         Ok(())

@@ -126,6 +126,8 @@ pub struct OscSource {
     seq: u64,
     stats: OscStats,
     events: VecDeque<OscEvent>,
+    /// `capture.osc_rate_hz`.
+    rate_hz: f64,
 }
 
 impl std::fmt::Debug for OscSource {
@@ -173,6 +175,7 @@ impl OscSource {
             seq: 0,
             stats: OscStats::default(),
             events: VecDeque::new(),
+            rate_hz: config.osc_rate_hz,
         })
     }
 
@@ -598,7 +601,7 @@ impl Source for OscSource {
     }
 
     fn nominal_rate_hz(&self) -> f64 {
-        30.0
+        self.rate_hz
     }
 
     fn describe(&self) -> String {
