@@ -2,7 +2,7 @@
 //! SIGKILL in the middle of one.
 
 mod cli_support;
-use cli_support::moodcast;
+use cli_support::{fails, free_port, moodcast};
 
 #[cfg(feature = "kinect")]
 mod nite_double;
@@ -17,14 +17,6 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
-
-fn free_udp_port() -> u16 {
-    UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 /// Starts the command with stderr piped; returns the child and the stderr lines as they come.
 fn spawn(cmd: &mut Command) -> (Child, mpsc::Receiver<String>) {
@@ -119,7 +111,7 @@ fn complete_lines(path: &Path) -> usize {
 fn an_osc_session_killed_with_sigkill_replays_every_frame_written_before_the_kill() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("session.mcr");
-    let port = free_udp_port();
+    let port = free_port();
     let (mut child, rx) = spawn(moodcast().args([
         "record",
         "--source",
@@ -194,7 +186,7 @@ fn an_osc_session_killed_with_sigkill_replays_every_frame_written_before_the_kil
 fn ctrl_c_or_duration_ends_a_recording_cleanly() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("short.mcr");
-    let port = free_udp_port();
+    let port = free_port();
     let (mut child, rx) = spawn(moodcast().args([
         "record",
         "--source",
@@ -227,29 +219,28 @@ fn ctrl_c_or_duration_ends_a_recording_cleanly() {
 #[test]
 fn a_file_source_is_refused_with_a_hint() {
     let dir = tempfile::tempdir().unwrap();
-    let out = moodcast()
-        .args([
-            "record",
-            "--source",
-            "fixtures/kinect-v2/Ges01_wavehand.csv",
-            "--out",
-        ])
-        .arg(dir.path().join("x.mcr"))
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = fails(
+        moodcast()
+            .args([
+                "record",
+                "--source",
+                "fixtures/kinect-v2/Ges01_wavehand.csv",
+                "--out",
+            ])
+            .arg(dir.path().join("x.mcr")),
+    );
     assert!(
         err.contains("moodcast convert") && err.contains("osc:PORT"),
         "{err}"
     );
-    let out = moodcast()
-        .args(["record", "--source", "osc:7110", "--out"])
-        .arg(dir.path().join("x.csv"))
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains(".mcr"));
+    assert!(
+        fails(
+            moodcast()
+                .args(["record", "--source", "osc:7110", "--out"])
+                .arg(dir.path().join("x.csv"))
+        )
+        .contains(".mcr")
+    );
 }
 
 #[cfg(not(feature = "kinect"))]

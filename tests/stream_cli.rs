@@ -1,7 +1,7 @@
 //! Whole-command tests of `moodcast stream`: the real binary, a real UDP socket.
 
 mod cli_support;
-use cli_support::{fast_replay, fixture, moodcast};
+use cli_support::{fails, fast_replay, fixture, free_port, moodcast, succeeds};
 
 use std::net::UdpSocket;
 use std::path::Path;
@@ -10,22 +10,12 @@ use std::time::{Duration, Instant};
 
 #[test]
 fn with_no_receiver_listening_stream_still_runs_to_the_end() {
-    // Bind then drop a socket to get a port nobody listens on.
-    let port = UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = free_port();
     let stats = tempfile::NamedTempFile::new().unwrap();
-    let out = fast_replay()
-        .args(["--osc", &format!("127.0.0.1:{port}")])
-        .args(["--stats-json", &stats.path().display().to_string()])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeeds(
+        fast_replay()
+            .args(["--osc", &format!("127.0.0.1:{port}")])
+            .args(["--stats-json", &stats.path().display().to_string()]),
     );
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(stats.path()).unwrap()).unwrap();
@@ -38,42 +28,24 @@ fn with_no_receiver_listening_stream_still_runs_to_the_end() {
 
 #[test]
 fn bad_flags_and_files_give_clear_errors() {
-    let out = moodcast()
-        .args(["stream", "--speed", "-1"])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = fails(moodcast().args(["stream", "--speed", "-1"]));
     assert!(err.contains("stream.speed") && err.contains("-1"), "{err}");
 
-    let out = moodcast()
-        .args(["stream", "--source", "/nonexistent/clip.bvh"])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = fails(moodcast().args(["stream", "--source", "/nonexistent/clip.bvh"]));
     assert!(err.contains("/nonexistent/clip.bvh"), "{err}");
 
-    let out = moodcast()
-        .args(["stream", "--osc", "127.0.0.1:notaport"])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("HOST:PORT"));
+    assert!(
+        fails(moodcast().args(["stream", "--osc", "127.0.0.1:notaport"])).contains("HOST:PORT")
+    );
 
     let bad = tempfile::Builder::new().suffix(".toml").tempfile().unwrap();
     std::fs::write(bad.path(), "[stream]\nqueue_frames = 0\n").unwrap();
-    let out = moodcast()
-        .args([
-            "--config",
-            &bad.path().display().to_string(),
-            "inspect",
-            &fixture("kinect-v2/Ges01_wavehand.csv"),
-        ])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = fails(moodcast().args([
+        "--config",
+        &bad.path().display().to_string(),
+        "inspect",
+        &fixture("kinect-v2/Ges01_wavehand.csv"),
+    ]));
     assert!(
         err.contains("stream.queue_frames") && err.contains(&bad.path().display().to_string()),
         "{err}"
@@ -84,25 +56,13 @@ fn bad_flags_and_files_give_clear_errors() {
 fn stream_out_writes_what_was_sent_and_it_replays() {
     let dir = tempfile::tempdir().unwrap();
     let out_path = dir.path().join("sent.mcr");
-    let port = UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let out = fast_replay()
-        .args([
-            "--osc",
-            &format!("127.0.0.1:{port}"),
-            "--out",
-            &out_path.display().to_string(),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let port = free_port();
+    succeeds(fast_replay().args([
+        "--osc",
+        &format!("127.0.0.1:{port}"),
+        "--out",
+        &out_path.display().to_string(),
+    ]));
     let (clip, report) = moodcast::formats::read_clip(&out_path, &Default::default()).unwrap();
     assert!(report.warnings.is_empty(), "{:?}", report.warnings);
     assert_eq!(clip.frames.len(), 154);
@@ -155,28 +115,12 @@ fn inspect_and_convert_work_on_the_fixtures() {
     let dir = tempfile::tempdir().unwrap();
     for ext in ["mcr", "csv"] {
         let dst = dir.path().join(format!("bow.{ext}"));
-        let out = moodcast()
-            .args([
-                "convert",
-                &fixture("bandai-namco/dataset-1_bow_normal_001.bvh"),
-                &dst.display().to_string(),
-            ])
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let out = moodcast()
-            .args(["inspect", "--json", &dst.display().to_string()])
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        succeeds(moodcast().args([
+            "convert",
+            &fixture("bandai-namco/dataset-1_bow_normal_001.bvh"),
+            &dst.display().to_string(),
+        ]));
+        let out = succeeds(moodcast().args(["inspect", "--json", &dst.display().to_string()]));
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         assert_eq!(v["frames"], 138, "{ext}");
     }
@@ -184,11 +128,7 @@ fn inspect_and_convert_work_on_the_fixtures() {
 
 #[test]
 fn ctrl_c_shuts_a_looped_stream_down_cleanly_with_a_summary() {
-    let port = UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = free_port();
     let stats = tempfile::NamedTempFile::new().unwrap();
     let child = moodcast()
         .args([
@@ -259,25 +199,16 @@ fn gif_shape(path: &Path) -> (u16, u16, usize) {
 fn stream_preview_renders_the_first_seconds_of_input_beside_output() {
     let dir = tempfile::tempdir().unwrap();
     let preview = dir.path().join("preview.gif");
-    let port = UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let out = fast_replay()
-        .args(["--osc", &format!("127.0.0.1:{port}")])
-        .args([
-            "--preview",
-            &preview.display().to_string(),
-            "--preview-seconds",
-            "2",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let port = free_port();
+    succeeds(
+        fast_replay()
+            .args(["--osc", &format!("127.0.0.1:{port}")])
+            .args([
+                "--preview",
+                &preview.display().to_string(),
+                "--preview-seconds",
+                "2",
+            ]),
     );
     let (w, h, frames) = gif_shape(&preview);
     assert_eq!((w, h), (640, 400), "two 320x400 panels");
@@ -289,24 +220,19 @@ fn stream_preview_renders_the_first_seconds_of_input_beside_output() {
 fn stylize_preview_renders_input_and_output() {
     let dir = tempfile::tempdir().unwrap();
     let preview = dir.path().join("bow.gif");
-    let out = moodcast()
-        .args([
-            "stylize",
-            &fixture("bandai-namco/dataset-1_bow_normal_001.bvh"),
-            "--emotion",
-            "sad",
-        ])
-        .args([
-            "--out",
-            &dir.path().join("bow-sad.mcr").display().to_string(),
-        ])
-        .args(["--preview", &preview.display().to_string()])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeeds(
+        moodcast()
+            .args([
+                "stylize",
+                &fixture("bandai-namco/dataset-1_bow_normal_001.bvh"),
+                "--emotion",
+                "sad",
+            ])
+            .args([
+                "--out",
+                &dir.path().join("bow-sad.mcr").display().to_string(),
+            ])
+            .args(["--preview", &preview.display().to_string()]),
     );
     let (w, _, frames) = gif_shape(&preview);
     assert_eq!(w, 640);

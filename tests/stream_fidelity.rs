@@ -4,26 +4,21 @@
 //! under half the style's effect and the jerk under 1.3 times the offline output's.
 
 mod cli_support;
-use cli_support::{fixture, moodcast};
+use cli_support::{fails, fixture, moodcast, succeeds};
 
 #[test]
 fn the_default_delay_keeps_the_error_and_jerk_within_bounds_on_the_fixtures() {
     let json = tempfile::NamedTempFile::new().unwrap();
-    let out = moodcast()
-        .args(["stream-fidelity", "--latency", "0,4"])
-        .args([
-            fixture("bandai-namco/dataset-1_walk-left_normal_001.bvh"),
-            fixture("bandai-namco/dataset-1_bow_normal_001.bvh"),
-            fixture("kinect-v2/Ges01_wavehand.csv"),
-            fixture("kinect-v2/Rec01_joints.csv"),
-        ])
-        .args(["--json", &json.path().display().to_string()])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let out = succeeds(
+        moodcast()
+            .args(["stream-fidelity", "--latency", "0,4"])
+            .args([
+                fixture("bandai-namco/dataset-1_walk-left_normal_001.bvh"),
+                fixture("bandai-namco/dataset-1_bow_normal_001.bvh"),
+                fixture("kinect-v2/Ges01_wavehand.csv"),
+                fixture("kinect-v2/Rec01_joints.csv"),
+            ])
+            .args(["--json", &json.path().display().to_string()]),
     );
     let table = String::from_utf8_lossy(&out.stdout);
     assert!(table.contains("| predictive | 4 | 133 |"), "{table}");
@@ -55,26 +50,22 @@ fn the_default_delay_keeps_the_error_and_jerk_within_bounds_on_the_fixtures() {
 
 #[test]
 fn bad_arguments_are_clear_errors() {
-    let out = moodcast()
-        .args([
+    assert!(
+        fails(moodcast().args([
             "stream-fidelity",
             "--analysis-window",
             "kaiser",
             &fixture("kinect-v2/Ges01_wavehand.csv"),
-        ])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("kaiser"));
-    let out = moodcast()
-        .args([
+        ]))
+        .contains("kaiser")
+    );
+    assert!(
+        fails(moodcast().args([
             "stream-fidelity",
             "--emotion",
             "fear",
             &fixture("kinect-v2/Ges01_wavehand.csv"),
-        ])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("fear"));
+        ]))
+        .contains("fear")
+    );
 }

@@ -3,7 +3,7 @@
 //! counters, and the style flags are checked with the config key in the error.
 
 mod cli_support;
-use cli_support::{fast_replay, fixture, moodcast};
+use cli_support::{fast_replay, fixture, moodcast, succeeds};
 
 use std::net::UdpSocket;
 use std::path::Path;
@@ -18,26 +18,21 @@ fn a_styled_stream_is_delayed_by_d_finite_and_reported() {
     let dir = tempfile::tempdir().unwrap();
     let (out_path, stats) = (dir.path().join("sent.mcr"), dir.path().join("stats.json"));
     let input = fixture("kinect-v2/Ges01_wavehand.csv");
-    let out = moodcast()
-        .args(["stream", "--source", &input, "--speed", "0", "--no-status"])
-        .args([
-            "--emotion",
-            "happy",
-            "--latency",
-            "2",
-            "--filter",
-            "--control-port",
-            "0",
-        ])
-        .args(["--osc", &format!("127.0.0.1:{port}")])
-        .args(["--out", &out_path.display().to_string()])
-        .args(["--stats-json", &stats.display().to_string()])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeeds(
+        moodcast()
+            .args(["stream", "--source", &input, "--speed", "0", "--no-status"])
+            .args([
+                "--emotion",
+                "happy",
+                "--latency",
+                "2",
+                "--filter",
+                "--control-port",
+                "0",
+            ])
+            .args(["--osc", &format!("127.0.0.1:{port}")])
+            .args(["--out", &out_path.display().to_string()])
+            .args(["--stats-json", &stats.display().to_string()]),
     );
     let (sent, _) = moodcast::formats::read_clip(&out_path, &Default::default()).unwrap();
     let (orig, _) = moodcast::formats::read_clip(Path::new(&input), &Default::default()).unwrap();

@@ -4,11 +4,29 @@
 
 use std::net::UdpSocket;
 use std::path::Path;
-use std::process::Command;
+use std::process::{Command, Output};
 
 /// The `moodcast` binary cargo built for these tests.
 pub fn moodcast() -> Command {
     Command::new(env!("CARGO_BIN_EXE_moodcast"))
+}
+
+/// Runs `cmd` and checks that it succeeded (showing its stderr when not); its output.
+pub fn succeeds(cmd: &mut Command) -> Output {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// Runs `cmd` and checks that it failed; what it wrote to stderr.
+pub fn fails(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    assert!(!out.status.success());
+    String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
 /// The path of `fixtures/REL` as a string argument.
