@@ -1,50 +1,19 @@
 //! The streaming stage allocates nothing per frame in steady state: a counting global
-//! allocator (this test binary's own) around 1,000 frames of six bodies through
+//! allocator (`tests/alloc_support`) around 1,000 frames of six bodies through
 //! `StreamStage::process`, with the real Kinect recording `fixtures/kinect-v2/Ges01_wavehand.csv`
 //! (the performer six times, 0.8 m apart), the shipped `angry` style, the One Euro filter
 //! on, and NaN and inferred joints mixed in.
 
+mod alloc_support;
+
+use alloc_support::allocations_during;
 use moodcast::formats::read_clip;
 use moodcast::pipeline::{ControlCommand, Stage};
 use moodcast::post::one_euro::OneEuroParams;
 use moodcast::skeleton::{Frame, TrackingState};
 use moodcast::style::stream::{StreamOptions, StreamStage};
 use moodcast::telemetry::Telemetry;
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::Relaxed};
-
-/// Counts allocations (and reallocations) while `COUNTING` is set.
-struct Counting;
-
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Relaxed) {
-            ALLOCATIONS.fetch_add(1, Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Relaxed) {
-            ALLOCATIONS.fetch_add(1, Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 /// The fixture's frames with six performers, on a monotonic 30 Hz clock.
 fn six_body_frames(count: usize) -> (Arc<moodcast::skeleton::Skeleton>, Vec<Frame>) {
@@ -89,14 +58,12 @@ fn a_thousand_frames_of_six_bodies_allocate_nothing() {
         stage.process(&mut work);
     }
     assert_eq!(work.bodies.len(), 6);
-    ALLOCATIONS.store(0, Relaxed);
-    COUNTING.store(true, Relaxed);
-    for f in &input[200..1200] {
-        work.copy_from(f);
-        stage.process(&mut work);
-    }
-    COUNTING.store(false, Relaxed);
-    let allocations = ALLOCATIONS.load(Relaxed);
+    let allocations = allocations_during(|| {
+        for f in &input[200..1200] {
+            work.copy_from(f);
+            stage.process(&mut work);
+        }
+    });
     assert_eq!(work.bodies.len(), 6);
     assert!(
         work.bodies
@@ -108,9 +75,7 @@ fn a_thousand_frames_of_six_bodies_allocate_nothing() {
         "{allocations} allocations in 1,000 frames of six bodies"
     );
     // The counter itself works.
-    COUNTING.store(true, Relaxed);
-    let v = std::hint::black_box(vec![1u8; 64]);
-    COUNTING.store(false, Relaxed);
+    let mut v = Vec::new();
+    assert!(allocations_during(|| v = std::hint::black_box(vec![1u8; 64])) > 0);
     drop(v);
-    assert!(ALLOCATIONS.load(Relaxed) > 0);
 }
