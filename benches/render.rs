@@ -15,14 +15,20 @@ fn main() {
     divan::main();
 }
 
-#[divan::bench(sample_count = 5, sample_size = 1)]
-fn gif_2_panels_10s_at_30fps(bencher: Bencher) {
+/// The 10 s synthetic walk and a wider-swinging copy tagged angry (the two panels).
+fn walk_and_angry_walk() -> (moodcast::skeleton::Clip, moodcast::skeleton::Clip) {
     let input = render_support::walk_clip("walk.bvh", 10.0, 30.0, 0.3);
     let output = render_support::tagged(
         render_support::walk_clip("walk.bvh", 10.0, 30.0, 0.7),
         "angry",
         1.0,
     );
+    (input, output)
+}
+
+#[divan::bench(sample_count = 5, sample_size = 1)]
+fn gif_2_panels_10s_at_30fps(bencher: Bencher) {
+    let (input, output) = walk_and_angry_walk();
     let panels = [Panel::new(&input), Panel::new(&output)];
     let options = RenderOptions::default();
     bencher.counter(ItemsCount::new(300usize)).bench(|| {
@@ -35,12 +41,7 @@ fn gif_2_panels_10s_at_30fps(bencher: Bencher) {
 
 #[divan::bench(sample_count = 5, sample_size = 1)]
 fn png_sheet_2_clips_6_key_frames(bencher: Bencher) {
-    let input = render_support::walk_clip("walk.bvh", 10.0, 30.0, 0.3);
-    let output = render_support::tagged(
-        render_support::walk_clip("walk.bvh", 10.0, 30.0, 0.7),
-        "angry",
-        1.0,
-    );
+    let (input, output) = walk_and_angry_walk();
     let panels = [Panel::new(&input), Panel::new(&output)];
     let options = RenderOptions::sheet();
     bencher.bench(|| {
