@@ -3,7 +3,6 @@
 mod cli_support;
 use cli_support::{fails, fast_replay, fixture, free_port, moodcast, succeeds};
 
-use std::net::UdpSocket;
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
