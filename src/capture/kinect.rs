@@ -63,7 +63,11 @@ mod unavailable {
         fn describe(&self) -> String {
             match *self {}
         }
-        fn next_frame(&mut self, _stop: &AtomicBool) -> Result<Option<Frame>, CaptureError> {
+        fn next_frame_into(
+            &mut self,
+            _stop: &AtomicBool,
+            _frame: &mut Frame,
+        ) -> Result<bool, CaptureError> {
             match *self {}
         }
     }
@@ -685,11 +689,6 @@ mod live {
 
         fn describe(&self) -> String {
             self.description.clone()
-        }
-
-        fn next_frame(&mut self, stop: &AtomicBool) -> Result<Option<Frame>, CaptureError> {
-            let mut frame = Frame::default();
-            Ok(self.next_frame_into(stop, &mut frame)?.then_some(frame))
         }
 
         fn next_frame_into(

@@ -44,25 +44,20 @@ pub trait Source: Send {
     /// A short description for the status line and logs ("Ges01_wavehand.csv at 1x").
     fn describe(&self) -> String;
 
-    /// Blocks until the next frame is due and returns it; `Ok(None)` at the end of input.
-    /// Must return within about 100 ms once `stop` is set (then `Ok(None)`).
-    fn next_frame(&mut self, stop: &AtomicBool) -> Result<Option<Frame>, CaptureError>;
-
-    /// Like [`Source::next_frame`], but fills `frame` in place (reusing its buffers) and
-    /// returns `Ok(false)` at the end of input. The pipeline calls this with recycled
-    /// frames; sources that can fill without allocating override it.
+    /// Blocks until the next frame is due and fills `frame` with it in place (reusing its
+    /// buffers, so that a recycled frame costs no allocation); `Ok(false)` at the end of
+    /// input. Must return within about 100 ms once `stop` is set (then `Ok(false)`). The
+    /// pipeline calls this with recycled frames.
     fn next_frame_into(
         &mut self,
         stop: &AtomicBool,
         frame: &mut Frame,
-    ) -> Result<bool, CaptureError> {
-        match self.next_frame(stop)? {
-            Some(f) => {
-                *frame = f;
-                Ok(true)
-            }
-            None => Ok(false),
-        }
+    ) -> Result<bool, CaptureError>;
+
+    /// Like [`Source::next_frame_into`], into a new frame; `Ok(None)` at the end of input.
+    fn next_frame(&mut self, stop: &AtomicBool) -> Result<Option<Frame>, CaptureError> {
+        let mut frame = Frame::default();
+        Ok(self.next_frame_into(stop, &mut frame)?.then_some(frame))
     }
 
     /// True for sources that produce frames in real time whether or not anyone keeps up

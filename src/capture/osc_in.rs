@@ -608,11 +608,6 @@ impl Source for OscSource {
         format!("osc:{} on {}", self.local.port(), self.local.ip())
     }
 
-    fn next_frame(&mut self, stop: &AtomicBool) -> Result<Option<Frame>, CaptureError> {
-        let mut frame = Frame::default();
-        Ok(self.next_frame_into(stop, &mut frame)?.then_some(frame))
-    }
-
     fn next_frame_into(
         &mut self,
         stop: &AtomicBool,

@@ -179,11 +179,6 @@ impl Source for ReplaySource {
         )
     }
 
-    fn next_frame(&mut self, stop: &AtomicBool) -> Result<Option<Frame>, CaptureError> {
-        let mut f = Frame::default();
-        Ok(self.next_frame_into(stop, &mut f)?.then_some(f))
-    }
-
     fn next_frame_into(
         &mut self,
         stop: &AtomicBool,
