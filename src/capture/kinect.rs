@@ -79,7 +79,7 @@ mod live {
     use crate::capture::nite::{NiteError, NiteLibrary, NiteSession, UserTracker};
     use crate::capture::nite_abi::*;
     use crate::capture::openni::{self, OpenNi};
-    use crate::capture::{CaptureConfig, CaptureError, Source};
+    use crate::capture::{CaptureConfig, CaptureError, Source, push_event};
     use crate::skeleton::{Body, Frame, Joint, NITE_JOINT_COUNT, Skeleton, TrackingState};
     use glam::{DQuat, DVec3};
     use std::collections::VecDeque;
@@ -158,9 +158,6 @@ mod live {
         /// Successful re-opens.
         pub reconnects: u64,
     }
-
-    /// At most this many events wait in the queue; older ones are dropped.
-    const EVENT_QUEUE: usize = 256;
 
     /// Maps the device clock (µs) and frame counter onto session time and `seq`, monotonic
     /// across device restarts: the clock is trusted between restarts; a restart (the clock
@@ -357,13 +354,6 @@ mod live {
             }
         }
 
-        fn push_event(&mut self, event: UserEvent) {
-            if self.events.len() >= EVENT_QUEUE {
-                self.events.pop_front();
-            }
-            self.events.push_back(event);
-        }
-
         fn open_session(&self) -> Result<Session, String> {
             let nite = self.nite.initialize().map_err(|e| e.to_string())?;
             let (device, mut cpp_device) = if self.device_uri.is_empty() {
@@ -397,13 +387,13 @@ mod live {
             self.session = None;
             self.stats.device_losses += 1;
             tracing::warn!("kinect: device or tracker lost: {reason}; re-opening with back-off");
-            self.push_event(UserEvent::DeviceLost { reason });
+            push_event(&mut self.events, UserEvent::DeviceLost { reason });
             for user in std::mem::take(&mut self.users) {
                 if user.skeleton == NITE_SKELETON_TRACKED {
                     self.stats.skeletons_lost += 1;
                 }
                 self.stats.users_lost += 1;
-                self.push_event(UserEvent::Lost(user.id as u32));
+                push_event(&mut self.events, UserEvent::Lost(user.id as u32));
             }
             self.timeline.restart();
             self.consecutive_read_errors = 0;
@@ -434,7 +424,7 @@ mod live {
                     );
                     self.session = Some(session);
                     self.stats.reconnects += 1;
-                    self.push_event(UserEvent::Reconnected { attempts });
+                    push_event(&mut self.events, UserEvent::Reconnected { attempts });
                     self.attempts = 0;
                     self.next_attempt = None;
                     self.last_frame = Instant::now();
@@ -497,10 +487,7 @@ mod live {
                 for e in events.iter_mut().take(n) {
                     if let Some(e) = e.take() {
                         log_event(&e);
-                        if self.events.len() >= EVENT_QUEUE {
-                            self.events.pop_front();
-                        }
-                        self.events.push_back(e);
+                        push_event(&mut self.events, e);
                     }
                 }
                 if user.state & NITE_USER_STATE_LOST == 0

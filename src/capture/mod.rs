@@ -15,8 +15,20 @@ pub mod osc_in;
 pub mod replay;
 
 use crate::skeleton::{Frame, Skeleton};
+use std::collections::VecDeque;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
+
+/// At most this many user events wait in a live source's queue; older ones are dropped.
+const EVENT_QUEUE: usize = 256;
+
+/// Queues `event`, dropping the oldest when [`EVENT_QUEUE`] are already waiting.
+pub(crate) fn push_event<T>(events: &mut VecDeque<T>, event: T) {
+    if events.len() >= EVENT_QUEUE {
+        events.pop_front();
+    }
+    events.push_back(event);
+}
 
 /// An error from a source. Live sources retry on their own; what reaches the pipeline
 /// ends the capture.

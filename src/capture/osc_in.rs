@@ -33,7 +33,7 @@
 //! numbers, are dropped and counted ([`OscStats::malformed`]); unknown addresses are
 //! counted as ignored. Nothing a sender does can make the source fail.
 
-use super::{CaptureConfig, CaptureError, Source};
+use super::{CaptureConfig, CaptureError, Source, push_event};
 use crate::skeleton::{
     Body, Frame, Joint, KINECT_JOINT_COUNT, KinectJoint, Skeleton, TrackingState,
 };
@@ -95,9 +95,6 @@ pub enum OscEvent {
     /// `/lost_user i`
     LostUser(u32),
 }
-
-/// At most this many events wait; older ones are dropped.
-const EVENT_QUEUE: usize = 256;
 
 /// One body of the frame being assembled.
 #[derive(Debug, Clone)]
@@ -269,10 +266,7 @@ impl OscSource {
                             OscEvent::LostUser(id)
                         }
                     };
-                    if self.events.len() >= EVENT_QUEUE {
-                        self.events.pop_front();
-                    }
-                    self.events.push_back(event);
+                    push_event(&mut self.events, event);
                 }
                 _ => self.stats.malformed += 1,
             },
