@@ -79,8 +79,8 @@ mod live {
     use crate::capture::nite::{NiteError, NiteLibrary, NiteSession, UserTracker};
     use crate::capture::nite_abi::*;
     use crate::capture::openni::{self, OpenNi};
-    use crate::capture::{CaptureConfig, CaptureError, Source, push_event};
-    use crate::skeleton::{Body, Frame, Joint, NITE_JOINT_COUNT, Skeleton, TrackingState};
+    use crate::capture::{CaptureConfig, CaptureError, Source, push_event, state_of_confidence};
+    use crate::skeleton::{Body, Frame, Joint, NITE_JOINT_COUNT, Skeleton};
     use glam::{DQuat, DVec3};
     use std::collections::VecDeque;
     use std::sync::Arc;
@@ -631,19 +631,11 @@ mod live {
     fn joint_from_nite(raw: &NiteSkeletonJoint) -> Joint {
         let p = raw.position;
         let position = DVec3::new(p.x as f64, p.y as f64, p.z as f64) * 1e-3;
-        let confidence = if raw.position_confidence.is_finite() {
+        // A position that is not finite has no confidence (and so is not tracked).
+        let confidence = if raw.position_confidence.is_finite() && position.is_finite() {
             raw.position_confidence.clamp(0.0, 1.0)
         } else {
             0.0
-        };
-        let state = if !position.is_finite() {
-            TrackingState::NotTracked
-        } else if confidence > 0.5 {
-            TrackingState::Tracked
-        } else if confidence > 0.0 {
-            TrackingState::Inferred
-        } else {
-            TrackingState::NotTracked
         };
         let q = raw.orientation;
         let quat = DQuat::from_xyzw(q.x as f64, q.y as f64, q.z as f64, q.w as f64);
@@ -653,12 +645,8 @@ mod live {
         Joint {
             position,
             orientation,
-            confidence: if position.is_finite() {
-                confidence
-            } else {
-                0.0
-            },
-            state,
+            confidence,
+            state: state_of_confidence(confidence),
         }
     }
 
@@ -714,6 +702,7 @@ mod live {
     #[cfg(test)]
     mod tests {
         use super::*;
+        use crate::skeleton::TrackingState;
 
         fn user(id: i16, state: i32, skeleton: NiteSkeletonState) -> NiteUserData {
             let mut u = NiteUserData {

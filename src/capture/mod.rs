@@ -14,13 +14,25 @@ pub mod openni;
 pub mod osc_in;
 pub mod replay;
 
-use crate::skeleton::{Frame, Skeleton};
+use crate::skeleton::{Frame, Skeleton, TrackingState};
 use std::collections::VecDeque;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 /// At most this many user events wait in a live source's queue; older ones are dropped.
 const EVENT_QUEUE: usize = 256;
+
+/// The tracking state a tracker's joint confidence (0..1) stands for, as NiTE2 and
+/// OSCeleton rate joints: above 0.5 tracked, above 0 inferred, else not tracked.
+pub(crate) fn state_of_confidence(confidence: f32) -> TrackingState {
+    if confidence > 0.5 {
+        TrackingState::Tracked
+    } else if confidence > 0.0 {
+        TrackingState::Inferred
+    } else {
+        TrackingState::NotTracked
+    }
+}
 
 /// Queues `event`, dropping the oldest when [`EVENT_QUEUE`] are already waiting.
 pub(crate) fn push_event<T>(events: &mut VecDeque<T>, event: T) {

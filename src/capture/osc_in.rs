@@ -33,7 +33,7 @@
 //! numbers, are dropped and counted ([`OscStats::malformed`]); unknown addresses are
 //! counted as ignored. Nothing a sender does can make the source fail.
 
-use super::{CaptureConfig, CaptureError, Source, push_event};
+use super::{CaptureConfig, CaptureError, Source, push_event, state_of_confidence};
 use crate::skeleton::{
     Body, Frame, Joint, KINECT_JOINT_COUNT, KinectJoint, Skeleton, TrackingState,
 };
@@ -487,18 +487,11 @@ fn osceleton_joint(name: &str) -> Option<KinectJoint> {
 }
 
 fn joint_with_confidence(position: DVec3, confidence: f32) -> Joint {
-    let state = if confidence > 0.5 {
-        TrackingState::Tracked
-    } else if confidence > 0.0 {
-        TrackingState::Inferred
-    } else {
-        TrackingState::NotTracked
-    };
     Joint {
         position,
         orientation: None,
         confidence,
-        state,
+        state: state_of_confidence(confidence),
     }
 }
 
