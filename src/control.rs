@@ -20,6 +20,7 @@
 //! Keyboard (only when stdin is a terminal; the keys are printed at the start): `0`
 //! neutral, `1`–`9` the listed styles, `+`/`-` intensity ±0.1, `b` bypass on/off.
 
+use crate::capture::osc_in::number;
 use crate::pipeline::{ControlCommand, ControlConfig};
 use crate::style::stream::library::{NEUTRAL, StyleLibrary};
 use crate::telemetry::Telemetry;
@@ -125,13 +126,10 @@ pub fn command_of(message: &rosc::OscMessage) -> Result<ControlCommand, Malforme
             _ => Err(wrong("one string (a style name or model file)")),
         },
         "/moodcast/intensity" => {
-            let v = match message.args.as_slice() {
-                [OscType::Float(f)] => *f as f64,
-                [OscType::Double(d)] => *d,
-                [OscType::Int(i)] => *i as f64,
-                [OscType::Long(l)] => *l as f64,
-                _ => return Err(wrong("one number (0..2)")),
+            let [arg] = message.args.as_slice() else {
+                return Err(wrong("one number (0..2)"));
             };
+            let v = number(arg).ok_or_else(|| wrong("one number (0..2)"))?;
             if v.is_finite() {
                 Ok(ControlCommand::Intensity(v.clamp(0.0, 2.0)))
             } else {

@@ -448,7 +448,8 @@ enum Parsed {
     Malformed,
 }
 
-fn number(a: &OscType) -> Option<f64> {
+/// An OSC number argument (float, double, int or long) as `f64`.
+pub(crate) fn number(a: &OscType) -> Option<f64> {
     match a {
         OscType::Float(v) => Some(*v as f64),
         OscType::Double(v) => Some(*v),
