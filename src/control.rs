@@ -215,12 +215,16 @@ impl CommandSink {
         &self.state
     }
 
-    /// Warns at most every 5 s.
+    /// Warns at most every 5 s (the lock only decides; the warning is written after).
     fn warn(&self, message: std::fmt::Arguments<'_>) {
-        if let Ok(mut last) = self.last_warning.lock()
-            && last.is_none_or(|t| t.elapsed() >= Duration::from_secs(5))
-        {
-            *last = Some(Instant::now());
+        let due = self.last_warning.lock().is_ok_and(|mut last| {
+            let due = last.is_none_or(|t| t.elapsed() >= Duration::from_secs(5));
+            if due {
+                *last = Some(Instant::now());
+            }
+            due
+        });
+        if due {
             tracing::warn!("{message}");
         }
     }
@@ -332,12 +336,13 @@ fn listen(socket: UdpSocket, sink: CommandSink, stop: &AtomicBool) {
             Err(e)
                 if matches!(
                     e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    std::io::ErrorKind::WouldBlock
+                        | std::io::ErrorKind::TimedOut
+                        | std::io::ErrorKind::Interrupted
                 ) =>
             {
                 continue;
             }
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
             Err(e) => {
                 // ICMP errors and the like: not the sender's fault, not fatal.
                 sink.warn(format_args!("control port: {e}"));
