@@ -160,29 +160,7 @@ pub struct Summary {
 pub struct SinkSummary {
     pub label: String,
     #[serde(flatten)]
-    pub stats: SinkStatsJson,
-}
-
-/// [`SinkStats`] in the JSON summary.
-#[derive(Debug, Clone, Serialize)]
-pub struct SinkStatsJson {
-    pub frames: u64,
-    pub datagrams: u64,
-    pub bytes: u64,
-    pub send_errors: u64,
-    pub rate_limited: u64,
-}
-
-impl From<SinkStats> for SinkStatsJson {
-    fn from(s: SinkStats) -> Self {
-        SinkStatsJson {
-            frames: s.frames,
-            datagrams: s.datagrams,
-            bytes: s.bytes,
-            send_errors: s.send_errors,
-            rate_limited: s.rate_limited,
-        }
-    }
+    pub stats: SinkStats,
 }
 
 impl Summary {
@@ -563,7 +541,7 @@ pub fn run(
             .iter()
             .map(|s| SinkSummary {
                 label: s.label(),
-                stats: s.stats().into(),
+                stats: s.stats(),
             })
             .collect(),
         interrupted: stop.load(Relaxed),

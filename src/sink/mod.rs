@@ -40,8 +40,8 @@ pub use osceleton::OsceletonOptions;
 pub use vmc::VmcOptions;
 pub use vrchat::VrchatOptions;
 
-/// Counters of one sink (one target).
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
+/// Counters of one sink (one target), as the JSON summary shows them.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct SinkStats {
     /// Frames handed to the sink.
     pub frames: u64,
@@ -851,7 +851,7 @@ impl Sink for OscSink {
     }
 
     fn stats(&self) -> SinkStats {
-        self.stats.clone()
+        self.stats
     }
 }
 
