@@ -164,15 +164,6 @@ pub struct SinkSummary {
 }
 
 impl Summary {
-    /// Body-frames per second over the run.
-    pub fn body_frames_per_s(&self) -> f64 {
-        if self.elapsed_s > 0.0 {
-            self.telemetry.body_frames as f64 / self.elapsed_s
-        } else {
-            0.0
-        }
-    }
-
     /// The human-readable end-of-run report.
     pub fn report(&self) -> String {
         let t = &self.telemetry;
