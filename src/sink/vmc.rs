@@ -130,13 +130,16 @@ pub struct VmcBones {
     pub rotations: [DQuat; 22],
 }
 
-/// The rig joint index of each bone.
-fn rig_index() -> [usize; 22] {
-    let mut out = [0; 22];
-    for (slot, (_, rig, _)) in out.iter_mut().zip(BONES.iter()) {
-        *slot = RigJoint::from_name(rig).map_or(0, |j| j.0);
-    }
-    out
+/// The rig joint index of each bone (looked up by name once per process).
+fn rig_index() -> &'static [usize; 22] {
+    static RIG: std::sync::OnceLock<[usize; 22]> = std::sync::OnceLock::new();
+    RIG.get_or_init(|| {
+        let mut out = [0; 22];
+        for (slot, (_, rig, _)) in out.iter_mut().zip(BONES.iter()) {
+            *slot = RigJoint::from_name(rig).map_or(0, |j| j.0);
+        }
+        out
+    })
 }
 
 /// Unity-space local bone transforms from rig global rotations and a rest pose. The
@@ -233,7 +236,7 @@ impl SchemaEncoder for VmcEncoder {
         if let Some(&b) = view.bodies.first() {
             let body = &view.frame.bodies[b];
             let pose = *self.retarget.update(view.skeleton, body);
-            let rest = self.retarget.rest().clone();
+            let rest = self.retarget.rest();
             let scale = self.options.scale;
             let origin = match self.origin {
                 Some((id, o)) if id == body.id => o,
@@ -259,7 +262,7 @@ impl SchemaEncoder for VmcEncoder {
             set_pose(&mut self.root, root * scale, DQuat::IDENTITY);
             out.push(&self.root);
             let hips = DVec3::new(0.0, pose.root.y - floor, 0.0);
-            let bones = bones_of(&pose.global, &rest, hips);
+            let bones = bones_of(&pose.global, rest, hips);
             for (k, msg) in self.bones.iter_mut().enumerate() {
                 set_pose(msg, bones.positions[k] * scale, bones.rotations[k]);
                 out.push(msg);
