@@ -870,6 +870,19 @@ pub fn build_all(configs: &[SinkConfig]) -> Result<Vec<Box<dyn Sink>>, SinkError
         .collect()
 }
 
+/// Checks a schema's position multiplier, `{prefix}.scale`: finite and above 0.
+pub(crate) fn validate_scale(prefix: &str, scale: f64) -> Result<(), KeyError> {
+    if scale.is_finite() && scale > 0.0 {
+        Ok(())
+    } else {
+        Err(KeyError::new(
+            format!("{prefix}.scale"),
+            scale,
+            "a multiplier > 0",
+        ))
+    }
+}
+
 /// A joint position in the receiver's axes, or `None` when the joint is missing, not
 /// tracked or not finite.
 pub(crate) fn joint_position(view: &FrameView<'_>, body: usize, joint: usize) -> Option<DVec3> {

@@ -57,14 +57,7 @@ impl Default for NimateOptions {
 
 impl NimateOptions {
     pub(crate) fn validate(&self, prefix: &str) -> Result<(), KeyError> {
-        if !(self.scale.is_finite() && self.scale > 0.0) {
-            return Err(KeyError::new(
-                format!("{prefix}.scale"),
-                self.scale,
-                "a multiplier > 0",
-            ));
-        }
-        Ok(())
+        super::validate_scale(prefix, self.scale)
     }
 }
 

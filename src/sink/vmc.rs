@@ -63,14 +63,7 @@ impl Default for VmcOptions {
 
 impl VmcOptions {
     pub(crate) fn validate(&self, prefix: &str) -> Result<(), KeyError> {
-        if !(self.scale.is_finite() && self.scale > 0.0) {
-            return Err(KeyError::new(
-                format!("{prefix}.scale"),
-                self.scale,
-                "a multiplier > 0",
-            ));
-        }
-        Ok(())
+        super::validate_scale(prefix, self.scale)
     }
 }
 
