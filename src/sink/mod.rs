@@ -870,6 +870,25 @@ pub fn build_all(configs: &[SinkConfig]) -> Result<Vec<Box<dyn Sink>>, SinkError
         .collect()
 }
 
+/// Which skeleton (name and joint count) a schema last laid out its per-joint messages
+/// for, so that it lays them out again only when the skeleton changes.
+#[derive(Debug, Default)]
+pub(crate) struct SkeletonKey(Option<(String, usize)>);
+
+impl SkeletonKey {
+    /// True when `skeleton` is not the one seen last (which it then remembers).
+    pub(crate) fn changed(&mut self, skeleton: &Skeleton) -> bool {
+        let same = self
+            .0
+            .as_ref()
+            .is_some_and(|(name, len)| name == skeleton.name() && *len == skeleton.len());
+        if !same {
+            self.0 = Some((skeleton.name().to_string(), skeleton.len()));
+        }
+        !same
+    }
+}
+
 /// Checks a schema's position multiplier, `{prefix}.scale`: finite and above 0.
 pub(crate) fn validate_scale(prefix: &str, scale: f64) -> Result<(), KeyError> {
     if scale.is_finite() && scale > 0.0 {

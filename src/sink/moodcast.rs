@@ -23,7 +23,7 @@
 //! ```
 
 use super::osc::{Arg, Message, Packets};
-use super::{FrameView, SchemaEncoder, joint_position};
+use super::{FrameView, SchemaEncoder, SkeletonKey, joint_position};
 use crate::skeleton::{Skeleton, TrackingState};
 
 /// Encoder of the native schema.
@@ -35,7 +35,7 @@ pub struct MoodcastEncoder {
     lost_body: Message,
     body: Message,
     joints: Vec<Message>,
-    skeleton_key: Option<(String, usize)>,
+    skeleton_key: SkeletonKey,
     end: Message,
 }
 
@@ -59,18 +59,14 @@ impl MoodcastEncoder {
             lost_body: message("/moodcast/body/lost", &[Arg::Int(0)]),
             body: message("/moodcast/body", &[Arg::Int(0), Arg::Int(0)]),
             joints: Vec::new(),
-            skeleton_key: None,
+            skeleton_key: SkeletonKey::default(),
             end: message("/moodcast/frame/end", &[Arg::Int(0)]),
         }
     }
 
     /// Lays out one joint message per joint of `skeleton` (once per skeleton).
     fn prepare(&mut self, skeleton: &Skeleton) {
-        let same = self
-            .skeleton_key
-            .as_ref()
-            .is_some_and(|(name, len)| name == skeleton.name() && *len == skeleton.len());
-        if same {
+        if !self.skeleton_key.changed(skeleton) {
             return;
         }
         self.joints = skeleton
@@ -97,7 +93,6 @@ impl MoodcastEncoder {
                     .expect("an ASCII fallback name")
             })
             .collect();
-        self.skeleton_key = Some((skeleton.name().to_string(), skeleton.len()));
     }
 }
 

@@ -28,7 +28,7 @@
 //! applies them to normalised output only; here they apply to every unit).
 
 use super::osc::{Arg, Message, Packets};
-use super::{FrameView, SchemaEncoder, joint_position};
+use super::{FrameView, SchemaEncoder, SkeletonKey, joint_position};
 use crate::config::KeyError;
 use crate::skeleton::{KinectJoint, Skeleton};
 use serde::{Deserialize, Serialize};
@@ -148,7 +148,7 @@ pub struct OsceletonEncoder {
     joints: Vec<Message>,
     /// Skeleton joint index of each entry of [`JOINTS`] (for the current skeleton).
     index: [Option<usize>; 23],
-    skeleton_key: Option<(String, usize)>,
+    skeleton_key: SkeletonKey,
     new_user: Message,
     new_skel: Message,
     lost_user: Message,
@@ -179,7 +179,7 @@ impl OsceletonEncoder {
             options: options.clone(),
             joints,
             index: [None; 23],
-            skeleton_key: None,
+            skeleton_key: SkeletonKey::default(),
             new_user: msg("/new_user", &[Arg::Int(0)]),
             new_skel: msg("/new_skel", &[Arg::Int(0)]),
             lost_user: msg("/lost_user", &[Arg::Int(0)]),
@@ -187,11 +187,7 @@ impl OsceletonEncoder {
     }
 
     fn prepare(&mut self, skeleton: &Skeleton) {
-        let same = self
-            .skeleton_key
-            .as_ref()
-            .is_some_and(|(n, l)| n == skeleton.name() && *l == skeleton.len());
-        if !same {
+        if self.skeleton_key.changed(skeleton) {
             for (slot, (_, k)) in self.index.iter_mut().zip(JOINTS.iter()) {
                 *slot = skeleton.kinect_index(*k);
             }
@@ -200,7 +196,6 @@ impl OsceletonEncoder {
             if self.index[1].is_some() {
                 self.index[22] = None;
             }
-            self.skeleton_key = Some((skeleton.name().to_string(), skeleton.len()));
         }
     }
 
