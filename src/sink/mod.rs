@@ -409,6 +409,12 @@ impl SinkConfig {
 
     /// Checks every setting; keys in errors start with `prefix` (`sink[1]`, `--osc`).
     pub fn validate_as(&self, prefix: &str) -> Result<(), KeyError> {
+        self.resolve(prefix).map(drop)
+    }
+
+    /// Checks every setting (as [`SinkConfig::validate_as`]) and returns the ones that
+    /// have defaults or need parsing, as they are in effect.
+    fn resolve(&self, prefix: &str) -> Result<Resolved, KeyError> {
         let key = |k: &str| format!("{prefix}.{k}");
         let Some(schema) = Schema::from_name(&self.schema) else {
             return Err(KeyError::new(
@@ -417,13 +423,13 @@ impl SinkConfig {
                 format!("one of {}", SCHEMAS.join(", ")),
             ));
         };
-        if self.resolved_target().is_none() {
+        let Some(target) = self.resolved_target() else {
             return Err(KeyError::new(
                 key("target"),
                 format!("{:?}", self.target),
                 "HOST:PORT (or HOST), e.g. 127.0.0.1:9000 or [::1]:9000",
             ));
-        }
+        };
         if self.every == 0 {
             return Err(KeyError::new(
                 key("every"),
@@ -476,7 +482,12 @@ impl SinkConfig {
         self.vmc.validate(&key("vmc"))?;
         self.vrchat.validate(&key("vrchat"))?;
         self.nimate.validate(&key("nimate"))?;
-        Ok(())
+        Ok(Resolved {
+            schema,
+            target,
+            coordinates,
+            bodies,
+        })
     }
 
     /// The schema (`None` when the name is not one of [`SCHEMAS`]).
@@ -543,6 +554,15 @@ impl SinkConfig {
                 .map_or(Packing::Bundles, Schema::default_packing),
         }
     }
+}
+
+/// The settings of a checked [`SinkConfig`] as they are in effect.
+struct Resolved {
+    schema: Schema,
+    /// `HOST:PORT`, the port filled in.
+    target: String,
+    coordinates: Coordinates,
+    bodies: BodySelection,
 }
 
 /// What a schema encoder sees of one frame.
@@ -690,31 +710,17 @@ pub struct FrameEncoder {
 impl FrameEncoder {
     /// Builds the encoder for `config` (validated with keys starting `sink`).
     pub fn new(config: &SinkConfig) -> Result<FrameEncoder, SinkError> {
-        Self::with_key_prefix(config, "sink")
+        Ok(Self::resolved(config, config.resolve("sink")?))
     }
 
-    fn with_key_prefix(config: &SinkConfig, prefix: &str) -> Result<FrameEncoder, SinkError> {
-        config.validate_as(prefix)?;
-        let bad = |k: &str, v: String, e: &str| {
-            SinkError::Config(KeyError::new(format!("{prefix}.{k}"), v, e))
-        };
-        let schema = config
-            .schema_kind()
-            .ok_or_else(|| bad("schema", config.schema.clone(), "a known schema"))?;
-        let selection = config.body_selection().ok_or_else(|| {
-            bad(
-                "bodies",
-                format!("{:?}", config.bodies),
-                "all, first or ids",
-            )
-        })?;
-        let coordinates = config.coordinates_preset().ok_or_else(|| {
-            bad(
-                "coordinates",
-                format!("{:?}", config.coordinates),
-                "kinect, unity or blender",
-            )
-        })?;
+    /// The encoder for `config`, whose settings in effect are `resolved`.
+    fn resolved(config: &SinkConfig, resolved: Resolved) -> FrameEncoder {
+        let Resolved {
+            schema,
+            coordinates,
+            bodies,
+            ..
+        } = resolved;
         let encoder: Box<dyn SchemaEncoder> = match schema {
             Schema::Moodcast => Box::new(moodcast::MoodcastEncoder::new()),
             Schema::Osceleton => Box::new(osceleton::OsceletonEncoder::new(&config.osceleton)),
@@ -722,17 +728,17 @@ impl FrameEncoder {
             Schema::Vrchat => Box::new(vrchat::VrchatEncoder::new(&config.vrchat)),
             Schema::Nimate => Box::new(nimate::NimateEncoder::new(&config.nimate)),
         };
-        Ok(FrameEncoder {
+        FrameEncoder {
             schema,
             encoder,
             packets: Packets::new(config.packing()),
             rate: RateLimiter::new(config.every, config.max_rate_hz),
-            selection,
+            selection: bodies,
             sticky: None,
             selected: Vec::with_capacity(16),
             tracker: BodyTracker::new(),
             coordinates,
-        })
+        }
     }
 
     /// The schema this encoder speaks.
@@ -805,18 +811,12 @@ impl OscSink {
     /// Validates `config`, resolves its host and opens the socket (keys in errors start
     /// with `prefix`, e.g. `sink[1]`).
     pub fn new(config: &SinkConfig, prefix: &str) -> Result<OscSink, SinkError> {
-        let encoder = FrameEncoder::with_key_prefix(config, prefix)?;
-        let target = config.resolved_target().ok_or_else(|| {
-            SinkError::Config(KeyError::new(
-                format!("{prefix}.target"),
-                format!("{:?}", config.target),
-                "HOST:PORT",
-            ))
-        })?;
-        let sender = udp::UdpSender::connect(&target)?;
+        let resolved = config.resolve(prefix)?;
+        let sender = udp::UdpSender::connect(&resolved.target)?;
+        let label = format!("{} {}", resolved.target, resolved.schema.name());
         Ok(OscSink {
-            label: format!("{target} {}", encoder.schema().name()),
-            encoder,
+            label,
+            encoder: FrameEncoder::resolved(config, resolved),
             sender,
             stats: SinkStats::default(),
         })
