@@ -115,6 +115,20 @@ impl KeyError {
     }
 }
 
+impl KeyError {
+    /// Checks that `value`, the setting `key`, is an IP address (addresses to bind).
+    pub(crate) fn check_ip(key: &str, value: &str) -> Result<(), KeyError> {
+        match value.parse::<std::net::IpAddr>() {
+            Ok(_) => Ok(()),
+            Err(_) => Err(KeyError::new(
+                key,
+                format!("{value:?}"),
+                "an IP address such as 127.0.0.1",
+            )),
+        }
+    }
+}
+
 impl StreamConfig {
     fn validate(&self) -> Result<(), KeyError> {
         if !(self.speed.is_finite() && self.speed >= 0.0) {

@@ -51,14 +51,7 @@ impl Default for ControlConfig {
 
 impl ControlConfig {
     pub(crate) fn validate(&self) -> Result<(), KeyError> {
-        if self.bind.parse::<std::net::IpAddr>().is_err() {
-            return Err(KeyError::new(
-                "control.bind",
-                format!("{:?}", self.bind),
-                "an IP address such as 127.0.0.1",
-            ));
-        }
-        Ok(())
+        KeyError::check_ip("control.bind", &self.bind)
     }
 }
 

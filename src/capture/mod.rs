@@ -125,13 +125,7 @@ impl Default for CaptureConfig {
 
 impl CaptureConfig {
     pub(crate) fn validate(&self) -> Result<(), KeyError> {
-        if self.osc_bind.parse::<std::net::IpAddr>().is_err() {
-            return Err(KeyError::new(
-                "capture.osc_bind",
-                format!("{:?}", self.osc_bind),
-                "an IP address such as 127.0.0.1",
-            ));
-        }
+        KeyError::check_ip("capture.osc_bind", &self.osc_bind)?;
         if !(self.osc_rate_hz.is_finite() && (1.0..=1000.0).contains(&self.osc_rate_hz)) {
             return Err(KeyError::new(
                 "capture.osc_rate_hz",
