@@ -419,6 +419,14 @@ impl RigJoint {
         RIG.iter().position(|d| d.at == Some(k)).map(RigJoint)
     }
 
+    /// The Kinect joint its segment starts at: its own, or its parent's for a virtual
+    /// joint.
+    fn segment_start(self) -> Option<KinectJoint> {
+        RIG[self.0]
+            .at
+            .or_else(|| self.parent().and_then(|p| RIG[p.0].at))
+    }
+
     /// The nearest ancestor that is not virtual.
     fn reference(self) -> Option<RigJoint> {
         let mut p = self.parent();
@@ -613,11 +621,7 @@ pub fn solve(positions: &KinectPositions, rest: &RestPose) -> RigPose {
         let def = &RIG[j.0];
         let parent_global = j.parent().map_or(DQuat::IDENTITY, |p| pose.global[p.0]);
         let reference = j.reference().map_or(DQuat::IDENTITY, |r| pose.global[r.0]);
-        let from = match def.at {
-            Some(k) => Some(k),
-            None => j.parent().and_then(|p| RIG[p.0].at),
-        };
-        let segment = match (from, def.aim) {
+        let segment = match (j.segment_start(), def.aim) {
             (Some(a), Some(b)) => positions.segment(a, b),
             _ => None,
         };
@@ -708,8 +712,7 @@ impl RestEstimator {
         let pose = solve(positions, &RestPose::default());
         for j in RigJoint::all() {
             let def = &RIG[j.0];
-            let from = def.at.or_else(|| j.parent().and_then(|p| RIG[p.0].at));
-            let (Some(a), Some(b)) = (from, def.aim) else {
+            let (Some(a), Some(b)) = (j.segment_start(), def.aim) else {
                 continue;
             };
             let Some(seg) = positions.segment(a, b) else {
@@ -921,10 +924,7 @@ mod tests {
                 continue;
             };
             let Some(k) = j.kinect() else { continue };
-            let from = RIG[p.0]
-                .at
-                .or_else(|| p.parent().and_then(|pp| RIG[pp.0].at));
-            let Some(a) = from else { continue };
+            let Some(a) = p.segment_start() else { continue };
             let measured = positions.get(k).unwrap() - positions.get(a).unwrap();
             if measured.length() <= 0.005 {
                 continue; // too short to give a direction: not driven, by design
