@@ -54,6 +54,20 @@ impl LearnOptions {
     pub fn window_frames(&self) -> usize {
         (self.window_s * self.rate_hz).round().max(0.0) as usize
     }
+
+    /// [`LearnOptions::window_frames`], if the window holds at least 4 samples at a rate
+    /// above 0.
+    fn checked_window_frames(&self) -> Result<usize, LearnError> {
+        let frames = self.window_frames();
+        if frames < 4 || !(self.rate_hz.is_finite() && self.rate_hz > 0.0) {
+            return Err(LearnError::Window {
+                window_s: self.window_s,
+                rate_hz: self.rate_hz,
+                frames,
+            });
+        }
+        Ok(frames)
+    }
 }
 
 /// Why a style cannot be learned.
@@ -126,14 +140,7 @@ pub struct ClipSpectra {
 
 /// Analyses the first body of `clip`.
 pub fn analyze_clip(clip: &Clip, options: &LearnOptions) -> Result<ClipSpectra, LearnError> {
-    let frames = options.window_frames();
-    if frames < 4 || !(options.rate_hz.is_finite() && options.rate_hz > 0.0) {
-        return Err(LearnError::Window {
-            window_s: options.window_s,
-            rate_hz: options.rate_hz,
-            frames,
-        });
-    }
+    let frames = options.checked_window_frames()?;
     let Some(&body_id) = clip.body_ids().first() else {
         return Err(LearnError::NoBody {
             source_name: clip.source.clone(),
@@ -233,14 +240,7 @@ pub fn model_from_pairs(
     if pairs.is_empty() {
         return Err(LearnError::NoPairs(name.to_string()));
     }
-    let frames = options.window_frames();
-    if frames < 4 || !(options.rate_hz.is_finite() && options.rate_hz > 0.0) {
-        return Err(LearnError::Window {
-            window_s: options.window_s,
-            rate_hz: options.rate_hz,
-            frames,
-        });
-    }
+    let frames = options.checked_window_frames()?;
     let bins = frames / 2 + 1;
     let mut classes: [Option<ClassModel>; 3] = [None, None, None];
     for class in BodyClass::ALL {
