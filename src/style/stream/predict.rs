@@ -120,7 +120,7 @@ pub struct SharedPredictor {
     r: [f64; AR_ORDER + 1],
     channels: usize,
     /// The predictor `a_1..a_p` (`y[n] = −Σ a_j·y[n−j]`); all 0 = predict the mean.
-    pub coefficients: [f64; AR_ORDER],
+    coefficients: [f64; AR_ORDER],
     /// `M[s][j]`, stored by columns (`j * max_steps + s`) so that a channel's
     /// predictions are a few vectorised multiply-adds, for `s < max_steps`; `h` oldest
     /// first. `f32`, like the analysis it feeds.
@@ -201,18 +201,11 @@ impl SharedPredictor {
         }
         self.coefficients.copy_from_slice(&a[1..]);
         // The step responses: predict from each unit history e_j.
-        let p = AR_ORDER;
-        for j in 0..p {
+        for j in 0..AR_ORDER {
             let mut h = [0.0; AR_ORDER];
             h[j] = 1.0;
             for s in 0..self.max_steps {
-                // y = −Σ_k a_k·h[p − k] (h oldest first).
-                let y = -(1..=p)
-                    .map(|k| self.coefficients[k - 1] * h[p - k])
-                    .sum::<f64>();
-                self.response[j * self.max_steps + s] = y as f32;
-                h.copy_within(1.., 0);
-                h[p - 1] = y;
+                self.response[j * self.max_steps + s] = step(&self.coefficients, &mut h) as f32;
             }
         }
     }
@@ -220,7 +213,6 @@ impl SharedPredictor {
     /// Writes into `out` the predictions continuing the mean-removed `history` (the
     /// newest [`AR_ORDER`] samples, oldest first), as `f32`. Allocates nothing.
     pub fn extend_from(&self, history: &[f64; AR_ORDER], out: &mut [f32]) {
-        let p = AR_ORDER;
         if out.len() <= self.max_steps {
             out.fill(0.0);
             for (j, h) in history.iter().enumerate() {
@@ -234,22 +226,33 @@ impl SharedPredictor {
         }
         let mut h = *history;
         for v in out.iter_mut() {
-            let y = -(1..=p)
-                .map(|k| self.coefficients[k - 1] * h[p - k])
-                .sum::<f64>();
-            *v = y as f32;
-            h.copy_within(1.., 0);
-            h[p - 1] = y;
+            *v = step(&self.coefficients, &mut h) as f32;
         }
     }
+}
 
-    /// Continues the mean-removed samples `history` (the newest last, at least
+/// One step of the predictor `coefficients`: the sample after the history `h` (oldest
+/// first), `y = −Σ_k a_k·h[p − k]`, which is then shifted into `h`.
+fn step(coefficients: &[f64; AR_ORDER], h: &mut [f64; AR_ORDER]) -> f64 {
+    let p = AR_ORDER;
+    let y = -(1..=p).map(|k| coefficients[k - 1] * h[p - k]).sum::<f64>();
+    h.copy_within(1.., 0);
+    h[p - 1] = y;
+    y
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The plain recursion of `predictor` (the reference the fast paths are checked
+    /// against): continues the mean-removed samples `history` (the newest last, at least
     /// [`AR_ORDER`] long, else fewer taps are used) by `out.len()` predicted samples.
-    pub fn predict(&self, history: &[f64], out: &mut [f64]) {
+    fn predict(predictor: &SharedPredictor, history: &[f64], out: &mut [f64]) {
         let h = history.len();
         for n in 0..out.len() {
             let mut y = 0.0;
-            for (j, a) in self.coefficients.iter().enumerate() {
+            for (j, a) in predictor.coefficients.iter().enumerate() {
                 // y[n − 1 − j]: from the predictions so far, else from the history.
                 let back = j + 1;
                 let v = if back <= n {
@@ -264,11 +267,6 @@ impl SharedPredictor {
             out[n] = y;
         }
     }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
 
     #[test]
     fn sliding_sums_match_the_exact_sums() {
@@ -311,7 +309,7 @@ mod tests {
         p.add(&r);
         p.solve();
         let mut out = [0.0; 20];
-        p.predict(&x, &mut out);
+        predict(&p, &x, &mut out);
         // In phase, slowly decaying (the autocorrelation method's poles sit inside the
         // unit circle).
         let want: Vec<f64> = (0..out.len())
@@ -346,7 +344,7 @@ mod tests {
         // Nothing added: predict the mean (0).
         let mut q = SharedPredictor::default();
         q.solve();
-        q.predict(&x, &mut out);
+        predict(&q, &x, &mut out);
         assert!(out.iter().all(|v| *v == 0.0));
         // Any predictor from real autocorrelations is stable: long predictions stay bounded.
         let noise: Vec<f64> = (0..n)
@@ -357,7 +355,7 @@ mod tests {
         q.add(&r);
         q.solve();
         let mut long = vec![0.0; 500];
-        q.predict(&noise, &mut long);
+        predict(&q, &noise, &mut long);
         assert!(long.iter().all(|v| v.abs() < 2.0));
         assert!(
             long[450..].iter().all(|v| v.abs() < 0.1),
