@@ -347,34 +347,6 @@ impl StreamStage {
         self.library.clone()
     }
 
-    /// Window length, samples.
-    pub fn window_frames(&self) -> usize {
-        self.layout.n
-    }
-
-    /// The analysis window.
-    pub fn analysis_window(&self) -> AnalysisWindow {
-        self.plan.kind()
-    }
-
-    /// The rate the grid runs at, Hz.
-    pub fn rate_hz(&self) -> f64 {
-        self.rate_hz
-    }
-
-    /// Bodies holding a slot now.
-    pub fn active_bodies(&self) -> usize {
-        self.slots.iter().filter(|s| s.active).count()
-    }
-
-    /// The commanded style's name (`None`: neutral) and intensity.
-    pub fn target(&self) -> (Option<Arc<str>>, f64) {
-        (
-            self.mix.target().map(|s| s.name.clone()),
-            self.mix.target_coef(),
-        )
-    }
-
     fn set_style(&mut self, style: Option<Arc<PreparedStyle>>) {
         if self.follow.is_none()
             && let Some(s) = &style
@@ -597,18 +569,22 @@ impl Stage for StreamStage {
 /// returns what came out: the same frames and times, each holding the stylized motion
 /// of `d` frames earlier (the first `d` frames hold no bodies).
 pub fn stream_clip(clip: &Clip, options: &StreamOptions) -> Result<Clip, StreamError> {
-    let rate = if clip.rate_hz.is_finite() && clip.rate_hz > 0.0 {
-        clip.rate_hz
-    } else {
-        Clip::estimate_rate(&clip.frames).unwrap_or(30.0)
-    };
-    let mut stage = StreamStage::new(clip.skeleton.clone(), rate, options)?;
+    let mut stage = StreamStage::new(clip.skeleton.clone(), clip_rate_hz(clip), options)?;
     let mut out = clip.clone();
     for f in &mut out.frames {
         stage.process(f);
     }
     out.source = format!("{} (streamed: {})", clip.source, stage.describe());
     Ok(out)
+}
+
+/// The rate a clip is streamed at: its own, else the one its times show, else 30 Hz.
+fn clip_rate_hz(clip: &Clip) -> f64 {
+    if clip.rate_hz.is_finite() && clip.rate_hz > 0.0 {
+        clip.rate_hz
+    } else {
+        Clip::estimate_rate(&clip.frames).unwrap_or(30.0)
+    }
 }
 
 #[cfg(test)]

@@ -20,7 +20,7 @@
 //!
 //! Sums are pooled over bodies and clips, so a table row is one figure for a whole set.
 
-use super::{StreamError, StreamOptions, stream_clip};
+use super::{StreamError, StreamOptions, clip_rate_hz, stream_clip};
 use crate::skeleton::Clip;
 use crate::style::model::StyleModel;
 use crate::style::transfer::{TransferError, TransferOptions, stylize_clip};
@@ -140,11 +140,7 @@ pub fn measure_clip(
     latencies: &[usize],
     class: ClassChoice,
 ) -> Result<ClipFidelity, FidelityError> {
-    let rate = if clip.rate_hz.is_finite() && clip.rate_hz > 0.0 {
-        clip.rate_hz
-    } else {
-        Clip::estimate_rate(&clip.frames).unwrap_or(30.0)
-    };
+    let rate = clip_rate_hz(clip);
     let n = options.window_frames(rate);
     let centred = n / 2;
     let offline_options = TransferOptions {
@@ -173,11 +169,7 @@ pub fn measure_clip(
         };
         streams.push((d, stream_clip(clip, &o)?));
     }
-    let Some(centred_stream) = streams
-        .iter()
-        .find(|(d, _)| *d == centred)
-        .map(|(_, s)| s.clone())
-    else {
+    let Some(centred_stream) = streams.iter().find(|(d, _)| *d == centred).map(|(_, s)| s) else {
         return Err(FidelityError::Stream(StreamError::Config {
             key: "style.window_s",
             message: "no centred stream".into(),
@@ -189,7 +181,7 @@ pub fn measure_clip(
         .collect();
     let mut compared_frames = 0;
     for id in clip.body_ids() {
-        // Frames holding the body, in order: (frame index, body index).
+        // The indices of the frames holding the body, in order.
         let frames: Vec<usize> = (0..clip.frames.len())
             .filter(|&i| clip.frames[i].body(id).is_some())
             .collect();
@@ -211,7 +203,8 @@ pub fn measure_clip(
         compared_frames = compared_frames.max(compared.len());
         for ((d, stream), (_, sums)) in streams.iter().zip(rows.iter_mut()) {
             let (mut cs, mut cc) = (0usize, 0usize);
-            let mut history: Vec<(i64, Vec<DVec3>, Vec<DVec3>)> = Vec::new();
+            // The last four compared samples: (time, y_d, y_off).
+            let mut history: Vec<(i64, Vec<DVec3>, Vec<DVec3>)> = Vec::with_capacity(4);
             for &i in &compared {
                 let t = clip.frames[i].time_us;
                 let (Some(x), Some(y_off)) = (clip.frames[i].body(id), offline.frames[i].body(id))
@@ -229,7 +222,7 @@ pub fn measure_clip(
                     continue;
                 };
                 let Some(y_c) = at_time(
-                    &centred_stream,
+                    centred_stream,
                     id,
                     t,
                     (centred as f64 * period_us).round() as i64,
@@ -247,6 +240,9 @@ pub fn measure_clip(
                     sums.stream_centred += dj.position.distance_squared(cj.position);
                     sums.offline_input += oj.position.distance_squared(xj.position);
                     sums.samples += 1;
+                }
+                if history.len() == 4 {
+                    history.remove(0);
                 }
                 history.push((
                     t,
