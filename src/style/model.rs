@@ -13,9 +13,9 @@
 //! - `dc_magnitude_delta_m`: the mean over pairs of `|mean^s| − |mean^r|`, what the
 //!   thesis' additive mode adds to the DC magnitude.
 //!
-//! The streaming stage resamples a class once onto its window's bins
-//! ([`StyleModel::resample`], or [`ChannelModel::resample_into`] into its own buffers) and
-//! then applies it per window without allocating (`style::transfer::apply_channel`).
+//! A class is resampled once onto the bins of the window it is applied to
+//! ([`StyleModel::resample`]): the whole clip offline (`style::transfer::apply_channel`),
+//! the analysis window once per style while streaming (`style::stream::library`).
 
 use super::classes::BodyClass;
 use super::spectrum::{SpectrumError, resample_onto_bins};
@@ -130,7 +130,7 @@ impl ChannelModel {
     /// Resamples `delta` and `neutral` from the model's axis `frequencies_hz` onto the
     /// bins `k·rate_hz/n`, `k = 0..=n/2` (linear in Hz; 0 beyond the model's range).
     /// `delta_out` and `neutral_out` need `n/2 + 1` values. Allocates nothing.
-    pub fn resample_into(
+    fn resample_into(
         &self,
         frequencies_hz: &[f64],
         n: usize,

@@ -9,8 +9,9 @@
 //! Hz axis ([`resample_onto_bins`]).
 //!
 //! Plans are made once ([`FftPlan::new`]) and every transform works in caller-owned
-//! buffers ([`FftScratch`]): the streaming stage calls [`FftPlan::forward`] and
-//! [`FftPlan::inverse`] per window without allocating. [`WelchAnalyzer`] averages
+//! buffers ([`FftScratch`]), so [`FftPlan::forward`] and [`FftPlan::inverse`] allocate
+//! nothing (the streaming stage plans its own `f32` transform: `style::stream::window`).
+//! [`WelchAnalyzer`] averages
 //! Hann-windowed, 50 %-overlapped amplitude spectra, which is how style models are learned
 //! so that they do not depend on one clip's length.
 
@@ -82,21 +83,6 @@ impl FftPlan {
             return Err(SpectrumError::Empty);
         }
         let mut planner = RealFftPlanner::<f64>::new();
-        Ok(FftPlan {
-            n,
-            forward: planner.plan_fft_forward(n),
-            inverse: planner.plan_fft_inverse(n),
-        })
-    }
-
-    /// Plans with a shared planner (cheaper when many lengths are planned).
-    pub fn with_planner(
-        n: usize,
-        planner: &mut RealFftPlanner<f64>,
-    ) -> Result<FftPlan, SpectrumError> {
-        if n == 0 {
-            return Err(SpectrumError::Empty);
-        }
         Ok(FftPlan {
             n,
             forward: planner.plan_fft_forward(n),
@@ -206,14 +192,20 @@ impl FftPlan {
     }
 }
 
+/// How many times bin `k` of a length-`n` real transform counts in the single-sided
+/// spectrum: 1 at DC and (for even N) at Nyquist, 2 elsewhere (its mirror image too).
+pub fn bin_weight(k: usize, n: usize) -> f64 {
+    if k == 0 || (n.is_multiple_of(2) && k == n / 2) {
+        1.0
+    } else {
+        2.0
+    }
+}
+
 /// The factor from `|F[k]|` to the single-sided amplitude for a length-`n` transform:
 /// `1/N` at DC and (for even N) at Nyquist, `2/N` elsewhere.
 pub fn amplitude_scale(k: usize, n: usize) -> f64 {
-    if k == 0 || (n.is_multiple_of(2) && k == n / 2) {
-        1.0 / n as f64
-    } else {
-        2.0 / n as f64
-    }
+    bin_weight(k, n) / n as f64
 }
 
 /// Frequency of bin `k` of a length-`n` transform at `rate_hz`, Hz.

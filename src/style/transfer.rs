@@ -119,9 +119,24 @@ pub fn density_factor(model_window: f64, n: usize) -> f64 {
 /// Default ε of the ratio mode: 1 mm, below which an amplitude is treated as noise.
 pub const DEFAULT_RATIO_EPSILON_M: f64 = 1e-3;
 
+/// The ratio mode's gain of one bin at α = 1, `(R^s + ε)/(R^r + ε)`, from the style's
+/// neutral amplitude `R^r` and delta (`R^s = R^r + delta`), both clamped at 0.
+pub fn style_ratio(neutral: f64, delta: f64, epsilon_m: f64) -> f64 {
+    let neutral = neutral.max(0.0);
+    let styled = (neutral + delta).max(0.0);
+    (styled + epsilon_m) / (neutral + epsilon_m)
+}
+
+/// True for the pelvis' horizontal axes: the root trajectory, which passes through
+/// unchanged (offline and streaming alike).
+pub fn is_root_trajectory(joint: KinectJoint, axis: Axis) -> bool {
+    joint == KinectJoint::SpineBase && axis != Axis::Y
+}
+
 /// Changes the spectrum of one channel (`n` samples, `n/2 + 1` bins) by the style
-/// `channel` (resampled onto the same bins). Allocates nothing; the streaming stage calls
-/// it per window between [`FftPlan::forward`] and [`FftPlan::inverse`].
+/// `channel` (resampled onto the same bins), between [`FftPlan::forward`] and
+/// [`FftPlan::inverse`]. Allocates nothing. (The streaming stage applies the same modes
+/// through per-bin tables made once per style mixture: `style::stream::effects`.)
 pub fn apply_channel(
     spectrum: &mut [Complex64],
     n: usize,
@@ -166,10 +181,8 @@ pub fn apply_channel(
                 let r_new = if p.mode == TransferMode::Default {
                     (r + per_bin * channel.delta[k]).max(0.0)
                 } else {
-                    let neutral = channel.neutral[k].max(0.0);
-                    let styled = (neutral + channel.delta[k]).max(0.0);
-                    let eps = p.ratio_epsilon_m;
-                    r * ((styled + eps) / (neutral + eps)).powf(alpha)
+                    r * style_ratio(channel.neutral[k], channel.delta[k], p.ratio_epsilon_m)
+                        .powf(alpha)
                 };
                 *bin = polar_bin(r_new, f.arg(), k, n);
             }
@@ -442,8 +455,7 @@ fn stylize_body(
             continue;
         };
         for axis in Axis::ALL {
-            // The horizontal root trajectory passes through.
-            if k == KinectJoint::SpineBase && axis != Axis::Y {
+            if is_root_trajectory(k, axis) {
                 styled[j] = true;
                 continue;
             }

@@ -4,15 +4,15 @@
 //! once per slot (the stage has six) and reused for every body that takes the slot.
 
 use super::effects::Effects;
-use super::predict::{AR_ORDER, LagSums, SharedPredictor};
-use super::window::{WindowPlan, WindowScratch};
+use super::predict::{AR_ORDER, LagSums, SharedPredictor, at};
+use super::window::{WindowPlan, WindowScratch, sum4};
 use crate::post::bones::BoneRestorer;
 use crate::post::one_euro::{OneEuroBody, OneEuroParams};
 use crate::skeleton::{Body, BodyFrame, Joint, KinectJoint, Skeleton, TrackingState};
 use crate::style::classes::{BodyClass, ClassThresholds, classify_energies, classify_samples};
 use crate::style::follow::Follow;
 use crate::style::model::{Axis, body_size_m};
-use crate::style::transfer::TransferMode;
+use crate::style::transfer::{TransferMode, is_root_trajectory};
 use glam::DVec3;
 use ringbuf::LocalRb;
 use ringbuf::storage::Heap;
@@ -83,8 +83,7 @@ impl Layout {
                 continue;
             };
             for axis in Axis::ALL {
-                // The pelvis' horizontal position is the root trajectory: it passes.
-                if k == KinectJoint::SpineBase && axis != Axis::Y {
+                if is_root_trajectory(k, axis) {
                     continue;
                 }
                 kinect_channel[k.index() * 3 + axis.index()] = Some(channels.len());
@@ -196,10 +195,6 @@ pub struct BodySlot {
     contrib: Vec<f32>,
 }
 
-fn ring(n: usize) -> Ring {
-    Ring::new(n)
-}
-
 impl BodySlot {
     /// A free slot for `layout`.
     pub fn new(layout: &Layout) -> BodySlot {
@@ -213,12 +208,14 @@ impl BodySlot {
             last_seen_us: 0,
             held: 0,
             samples: 0,
-            rings: (0..layout.channels.len()).map(|_| ring(layout.n)).collect(),
+            rings: (0..layout.channels.len())
+                .map(|_| Ring::new(layout.n))
+                .collect(),
             lags: vec![LagSums::default(); layout.channels.len()],
             lag_refresh: 0,
             predictor: SharedPredictor::new(layout.n / 2),
             since_fit: PREDICTOR_REFIT,
-            pelvis_ring: ring(layout.n),
+            pelvis_ring: Ring::new(layout.n),
             rec_joints: vec![Joint::default(); r * j],
             rec_local: vec![DVec3::ZERO; r * j],
             rec_frame: vec![BodyFrame::IDENTITY; r],
@@ -258,25 +255,20 @@ impl BodySlot {
         self.size_count = 0;
         self.filter.reset();
         self.last_out_g = None;
-        self.class_w = one_hot(BodyClass::WholeBody.index());
-        self.class_from = self.class_w;
-        self.class_target = BodyClass::WholeBody.index();
-        self.class_progress = 1.0;
-        self.class_pending = None;
+        self.settle_class(BodyClass::WholeBody);
         self.since_classify = 0;
         self.class_evaluations = 0.0;
         self.energy_upper = 0.0;
         self.energy_lower = 0.0;
     }
 
-    /// The class the body is (moving towards being) styled as.
-    pub fn class(&self) -> BodyClass {
-        BodyClass::ALL[self.class_target]
-    }
-
-    /// Samples since the body (re)started, at most the window length.
-    pub fn samples(&self) -> usize {
-        self.samples
+    /// Styles the body as `class` from now on, without a cross-fade.
+    fn settle_class(&mut self, class: BodyClass) {
+        self.class_w = one_hot(class.index());
+        self.class_from = self.class_w;
+        self.class_target = class.index();
+        self.class_progress = 1.0;
+        self.class_pending = None;
     }
 
     /// The body-local frame from the reliable hips (and pelvis) of `joints`.
@@ -357,9 +349,7 @@ impl BodySlot {
         if restart {
             self.start(layout, g, frame);
             if let Some(c) = fixed_class {
-                self.class_w = one_hot(c.index());
-                self.class_from = self.class_w;
-                self.class_target = c.index();
+                self.settle_class(c);
             }
         } else {
             let steps = (g - self.latest_g) as usize;
@@ -419,7 +409,7 @@ impl BodySlot {
             }
             *lag = LagSums::constant(v, layout.n);
         }
-        let h = self.pelvis_height(layout);
+        let h = pelvis_height(layout, &self.cur_local);
         self.pelvis_ring.clear();
         for _ in 0..layout.n {
             self.pelvis_ring.push_overwrite(h);
@@ -433,14 +423,6 @@ impl BodySlot {
         self.rec_head = 0;
     }
 
-    fn pelvis_height(&self, layout: &Layout) -> f64 {
-        match (layout.spine_base, layout.hip_left, layout.hip_right) {
-            (Some(p), _, _) => self.cur_local[p].y,
-            (None, Some(l), Some(r)) => 0.5 * (self.cur_local[l].y + self.cur_local[r].y),
-            _ => 0.0,
-        }
-    }
-
     fn push_current(&mut self, layout: &Layout, frame: BodyFrame) {
         for ((ring, lag), ch) in self
             .rings
@@ -450,7 +432,7 @@ impl BodySlot {
         {
             push_sample(ring, lag, self.cur_local[ch.joint][ch.axis.index()]);
         }
-        let h = self.pelvis_height(layout);
+        let h = pelvis_height(layout, &self.cur_local);
         self.pelvis_ring.push_overwrite(h);
         let j = layout.joints();
         self.rec_head = (self.rec_head + 1) % (layout.d + 1);
@@ -487,20 +469,13 @@ impl BodySlot {
             let v = self.rec_local[next * j + ch.joint][ch.axis.index()];
             push_sample(&mut self.rings[c], &mut self.lags[c], v);
         }
-        let h = match (layout.spine_base, layout.hip_left, layout.hip_right) {
-            (Some(p), _, _) => self.rec_local[next * j + p].y,
-            (None, Some(l), Some(r)) => {
-                0.5 * (self.rec_local[next * j + l].y + self.rec_local[next * j + r].y)
-            }
-            _ => 0.0,
-        };
+        let h = pelvis_height(layout, &self.rec_local[next * j..(next + 1) * j]);
         self.pelvis_ring.push_overwrite(h);
     }
 
     fn reclassify(&mut self, layout: &Layout, thresholds: &ClassThresholds) {
         let n = layout.n;
         let (pa, pb) = self.pelvis_ring.as_slices();
-        let at = |a: &[f64], b: &[f64], i: usize| if i < a.len() { a[i] } else { b[i - a.len()] };
         let rings = &self.rings;
         let found = classify_samples(
             n,
@@ -619,6 +594,13 @@ impl BodySlot {
             }
         }
         let classes = &classes[..nc];
+        // One table when steady, else the body's mixture of classes per channel.
+        let single = (classes.len() == 1).then(|| classes[0].0);
+        let tables = if ctx.mode == TransferMode::Ratio {
+            &e.gain
+        } else {
+            &e.add
+        };
         self.delta.fill(DVec3::ZERO);
         if wplan.predicted(o) > 0 && self.since_fit >= PREDICTOR_REFIT {
             // One predictor for the body, from the channels the style changes, refitted
@@ -646,20 +628,12 @@ impl BodySlot {
             wplan.project(o, ctx.scratch);
             let (inv_amplitude, at_tap) = (&ctx.scratch.inv_amplitude, &ctx.scratch.at_tap);
             let row = c * bins..(c + 1) * bins;
-            // The body's mixture of classes for this channel (one table when steady).
-            let single = (classes.len() == 1).then(|| classes[0].0);
-            let table: &[f32] = match (ctx.mode, single) {
-                (TransferMode::Ratio, Some(cls)) => &e.gain[cls][row.clone()],
-                (_, Some(cls)) => &e.add[cls][row.clone()],
-                (mode, None) => {
+            let table: &[f32] = match single {
+                Some(cls) => &tables[cls][row.clone()],
+                None => {
                     self.row.fill(0.0);
                     for &(cls, w) in classes {
-                        let t = if mode == TransferMode::Ratio {
-                            &e.gain[cls]
-                        } else {
-                            &e.add[cls]
-                        };
-                        for (acc, v) in self.row.iter_mut().zip(&t[row.clone()]) {
+                        for (acc, v) in self.row.iter_mut().zip(&tables[cls][row.clone()]) {
                             *acc += w as f32 * v;
                         }
                     }
@@ -698,7 +672,7 @@ impl BodySlot {
                 }
             }
             contrib[0] = 0.0;
-            let d_ac = sum_bins(contrib) as f64;
+            let d_ac = sum4(contrib) as f64;
             let mut d_mean = 0.0;
             for &(cls, w) in classes {
                 d_mean += w * match ctx.mode {
@@ -724,18 +698,13 @@ impl BodySlot {
     }
 }
 
-/// `Σ xs` with four interleaved partial sums, so that the additions of successive bins
-/// do not wait for each other.
-fn sum_bins(xs: &[f32]) -> f32 {
-    let mut acc = [0.0f32; 4];
-    let chunks = xs.chunks_exact(4);
-    let rest: f32 = chunks.remainder().iter().sum();
-    for c in chunks {
-        for (a, x) in acc.iter_mut().zip(c) {
-            *a += x;
-        }
+/// The pelvis height of one body-local pose: its SpineBase's, else the hips' mean.
+fn pelvis_height(layout: &Layout, local: &[DVec3]) -> f64 {
+    match (layout.spine_base, layout.hip_left, layout.hip_right) {
+        (Some(p), _, _) => local[p].y,
+        (None, Some(l), Some(r)) => 0.5 * (local[l].y + local[r].y),
+        _ => 0.0,
     }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + rest
 }
 
 /// Pushes `v` into a full ring, keeping its lagged sums in step.

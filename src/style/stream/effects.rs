@@ -7,7 +7,7 @@
 //! unscaled (`Σ a_M·δ_M`). The ratio mode's gain is `exp(Σ_M a_M·ln ratio_M)`.
 
 use super::library::LibrarySpec;
-use super::mix::Term;
+use super::mix::{Term, strongest};
 use crate::style::transfer::TransferMode;
 
 /// Per class: the mixture's tables.
@@ -132,13 +132,6 @@ impl Effects {
     /// The body size to assume for a body whose size cannot be measured: the strongest
     /// style's training actors' (so that `s = 1` for it).
     pub fn fallback_size_m(terms: &[Term]) -> f64 {
-        terms
-            .iter()
-            .fold(None::<&Term>, |best, t| match best {
-                Some(b) if b.coef >= t.coef => Some(b),
-                _ => Some(t),
-            })
-            .map(|t| t.style.body_size_m)
-            .unwrap_or(1.0)
+        strongest(terms).map(|t| t.style.body_size_m).unwrap_or(1.0)
     }
 }

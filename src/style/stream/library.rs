@@ -10,7 +10,7 @@
 use crate::skeleton::KinectJoint;
 use crate::style::classes::BodyClass;
 use crate::style::model::{Axis, ModelError, StyleModel};
-use crate::style::transfer::DEFAULT_RATIO_EPSILON_M;
+use crate::style::transfer::{DEFAULT_RATIO_EPSILON_M, style_ratio};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
@@ -136,10 +136,7 @@ pub fn prepare_model(model: &StyleModel, spec: &LibrarySpec) -> Result<PreparedS
             let row = c * bins..(c + 1) * bins;
             t.delta[row.clone()].copy_from_slice(&ch.delta);
             for ((lr, d), r) in t.log_ratio[row].iter_mut().zip(&ch.delta).zip(&ch.neutral) {
-                let neutral = r.max(0.0);
-                let styled = (neutral + d).max(0.0);
-                *lr =
-                    ((styled + DEFAULT_RATIO_EPSILON_M) / (neutral + DEFAULT_RATIO_EPSILON_M)).ln();
+                *lr = style_ratio(*r, *d, DEFAULT_RATIO_EPSILON_M).ln();
             }
             t.mean_offset_m[c] = ch.mean_offset_m;
             t.dc_magnitude_delta_m[c] = ch.dc_magnitude_delta_m;

@@ -92,11 +92,6 @@ impl StyleMix {
         self.alpha
     }
 
-    /// True while bypassed.
-    pub fn bypassed(&self) -> bool {
-        self.bypass
-    }
-
     /// True while a cross-fade is in progress.
     pub fn fading(&self) -> bool {
         self.progress < 1.0
@@ -182,17 +177,19 @@ impl StyleMix {
     /// The frame's style tag: the strongest style in effect and its coefficient, or
     /// `(None, 0)` when nothing is applied. Allocates nothing.
     pub fn tag(&self) -> (Option<Arc<str>>, f32) {
-        match self
-            .current
-            .iter()
-            .fold(None::<&Term>, |best, t| match best {
-                Some(b) if b.coef >= t.coef => Some(b),
-                _ => Some(t),
-            }) {
+        match strongest(&self.current) {
             Some(t) => (Some(t.style.name.clone()), t.coef as f32),
             None => (None, 0.0),
         }
     }
+}
+
+/// The term with the largest coefficient (the first of equals), if any.
+pub fn strongest(terms: &[Term]) -> Option<&Term> {
+    terms.iter().fold(None::<&Term>, |best, t| match best {
+        Some(b) if b.coef >= t.coef => Some(b),
+        _ => Some(t),
+    })
 }
 
 fn sanitize_alpha(alpha: f64) -> Option<f64> {

@@ -36,7 +36,7 @@
 //!   `w[m] = 1`) and the analysis sees the motion on both sides of it, as offline does.
 
 use super::predict::{AR_ORDER, SharedPredictor, at};
-use crate::style::spectrum::{SpectrumError, hann};
+use crate::style::spectrum::{SpectrumError, bin_weight, hann};
 use realfft::num_complex::Complex32;
 use realfft::{RealFftPlanner, RealToComplex};
 use std::sync::Arc;
@@ -177,16 +177,15 @@ impl WindowPlan {
         };
         let forward = RealFftPlanner::<f32>::new().plan_fft_forward(fft_len);
         let bins = fft_len / 2 + 1;
-        let nyquist = |k: usize| fft_len % 2 == 0 && k == fft_len / 2;
         let amp_scale = (0..bins)
-            .map(|k| (if k == 0 || nyquist(k) { 1.0 } else { 2.0 } / weight_sum) as f32)
+            .map(|k| (bin_weight(k, fft_len) / weight_sum) as f32)
             .collect();
         let mut taps = Vec::with_capacity((max_offset + 1) * bins);
         for o in 0..=max_offset {
             let m = tap_index(kind, n, o);
             let wm = weights[m];
             for k in 0..bins {
-                let c = if k == 0 || nyquist(k) { 1.0 } else { 2.0 };
+                let c = bin_weight(k, fft_len);
                 let phase = 2.0 * std::f64::consts::PI * (k * m % fft_len) as f64 / fft_len as f64;
                 let scale = if wm > 0.0 {
                     c / (fft_len as f64 * wm)
@@ -217,11 +216,6 @@ impl WindowPlan {
         self.kind
     }
 
-    /// Window length, samples.
-    pub fn n(&self) -> usize {
-        self.n
-    }
-
     /// Transform length (n, or 2n for the mirror window).
     pub fn fft_len(&self) -> usize {
         self.fft_len
@@ -230,21 +224,6 @@ impl WindowPlan {
     /// Bins of the transform, `fft_len/2 + 1`.
     pub fn bins(&self) -> usize {
         self.fft_len / 2 + 1
-    }
-
-    /// The largest tap offset planned, samples.
-    pub fn max_offset(&self) -> usize {
-        self.max_offset
-    }
-
-    /// `c_k / Σw`: from `|U[k]|` to the model's amplitude units.
-    pub fn amp_scale(&self) -> &[f32] {
-        &self.amp_scale
-    }
-
-    /// Sum of the weights over the transform input.
-    pub fn weight_sum(&self) -> f64 {
-        self.weight_sum
     }
 
     /// Samples predicted after the newest for tap offset `o` (0 unless `predictive`).
@@ -397,14 +376,17 @@ fn centre_into(dst: &mut [f32], src: &[f64], mean: f64) {
 }
 
 /// `Σ xs` with four interleaved partial sums (a single running sum is one long chain of
-/// dependent additions).
-fn sum4(xs: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
+/// dependent additions, where successive elements wait for each other).
+pub(super) fn sum4<T>(xs: &[T]) -> T
+where
+    T: Copy + Default + std::ops::Add<Output = T> + std::ops::AddAssign + std::iter::Sum,
+{
+    let mut acc = [T::default(); 4];
     let chunks = xs.chunks_exact(4);
-    let rest: f64 = chunks.remainder().iter().sum();
+    let rest: T = chunks.remainder().iter().copied().sum();
     for c in chunks {
         for (a, x) in acc.iter_mut().zip(c) {
-            *a += x;
+            *a += *x;
         }
     }
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + rest
