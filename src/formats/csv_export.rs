@@ -84,23 +84,7 @@ impl<W: Write> CsvWriter<W> {
     /// Writes one row per body of `frame` and flushes. Allocates nothing. A body whose
     /// joint count is not the skeleton's is an error (nothing of that frame is written).
     pub fn write_frame(&mut self, frame: &Frame) -> Result<(), FormatError> {
-        if let Some(b) = frame
-            .bodies
-            .iter()
-            .find(|b| b.joints.len() != self.joint_count)
-        {
-            return Err(FormatError::invalid(
-                &self.label,
-                format!(
-                    "frame {} (t = {} µs), body {}: {} joints, but the CSV header has {}",
-                    frame.seq,
-                    frame.time_us,
-                    b.id,
-                    b.joints.len(),
-                    self.joint_count
-                ),
-            ));
-        }
+        super::check_joint_count(frame, self.joint_count, &self.label, "the CSV header")?;
         let label = &self.label;
         let io = |e| FormatError::io(label, e);
         for body in &frame.bodies {
@@ -128,11 +112,7 @@ impl CsvWriter<BufWriter<File>> {
     /// Flushes and syncs the file to disk.
     pub fn finish(self) -> Result<(), FormatError> {
         let label = self.label.clone();
-        let file = self
-            .into_inner()?
-            .into_inner()
-            .map_err(|e| FormatError::io(&label, e.into_error()))?;
-        file.sync_all().map_err(|e| FormatError::io(&label, e))
+        super::sync_file(self.into_inner()?, &label)
     }
 }
 
@@ -221,11 +201,8 @@ fn skeleton_for(names: Vec<String>, label: &str) -> Result<(Arc<Skeleton>, bool)
 pub fn parse(text: &str, label: &str) -> Result<(Clip, ReadReport), FormatError> {
     let mut report = ReadReport::default();
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    let mut lines = text.split('\n').enumerate();
-    let header = lines
-        .next()
-        .map(|(_, l)| l.strip_suffix('\r').unwrap_or(l))
-        .unwrap_or("");
+    let mut lines = super::numbered_lines(text);
+    let header = lines.next().map_or("", |(_, l)| l);
     let Some(columns) = header.strip_prefix(HEADER_PREFIX) else {
         return Err(FormatError::parse(
             label,
@@ -278,9 +255,7 @@ pub fn parse(text: &str, label: &str) -> Result<(Clip, ReadReport), FormatError>
     let n = skeleton.len();
 
     let mut frames: Vec<Frame> = Vec::new();
-    for (k, raw) in lines {
-        let line = k + 1;
-        let row = raw.strip_suffix('\r').unwrap_or(raw);
+    for (line, row) in lines {
         if row.trim().is_empty() {
             continue;
         }

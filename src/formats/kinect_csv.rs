@@ -11,7 +11,7 @@
 //! [`read_file`] also reads back moodcast's wide CSV export (first line starting
 //! `time_s,body,`), so that a `.csv` written by moodcast converts again.
 
-use super::{FormatError, ReadReport, csv_export, read_text};
+use super::{FormatError, ReadReport, csv_export, numbered_lines, read_text};
 use crate::skeleton::{
     Body, Clip, Frame, Joint, KINECT_JOINT_COUNT, KinectJoint, Skeleton, StyleTag, TrackingState,
 };
@@ -49,9 +49,7 @@ pub fn parse(text: &str, label: &str) -> Result<(Clip, ReadReport), FormatError>
     let mut frames: Vec<Frame> = Vec::new();
     let mut first_tick: Option<i64> = None;
     let mut last_tick = i64::MIN;
-    for (k, raw) in text.split('\n').enumerate() {
-        let line = k + 1;
-        let row = raw.strip_suffix('\r').unwrap_or(raw);
+    for (line, row) in numbered_lines(text) {
         if row.trim().is_empty() {
             continue;
         }

@@ -150,6 +150,47 @@ pub(crate) fn text_of(bytes: Vec<u8>, label: &str) -> Result<String, FormatError
     })
 }
 
+/// The lines of `text` (LF or CRLF) as (1-based line number, the line without its `\r`).
+pub(crate) fn numbered_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
+    text.split('\n')
+        .enumerate()
+        .map(|(k, raw)| (k + 1, raw.strip_suffix('\r').unwrap_or(raw)))
+}
+
+/// A [`FormatError::Invalid`] about `label` for the first body of `frame` whose joint
+/// count is not `joint_count`, the count `what` has (a writer's header); `Ok` when all fit.
+pub(crate) fn check_joint_count(
+    frame: &Frame,
+    joint_count: usize,
+    label: &str,
+    what: &str,
+) -> Result<(), FormatError> {
+    match frame.bodies.iter().find(|b| b.joints.len() != joint_count) {
+        None => Ok(()),
+        Some(b) => Err(FormatError::invalid(
+            label,
+            format!(
+                "frame {} (t = {} µs), body {}: {} joints, but {what} has {joint_count}",
+                frame.seq,
+                frame.time_us,
+                b.id,
+                b.joints.len(),
+            ),
+        )),
+    }
+}
+
+/// Flushes `out` and syncs its file to disk; `label` names the file in errors.
+pub(crate) fn sync_file(
+    out: std::io::BufWriter<std::fs::File>,
+    label: &str,
+) -> Result<(), FormatError> {
+    let file = out
+        .into_inner()
+        .map_err(|e| FormatError::io(label, e.into_error()))?;
+    file.sync_all().map_err(|e| FormatError::io(label, e))
+}
+
 /// A streaming writer for any format moodcast writes frame by frame, chosen by the
 /// output's extension: `.mcr`/`.jsonl` (recording) or `.csv` (wide export). Every
 /// [`FrameWriter::write_frame`] writes and flushes one frame.

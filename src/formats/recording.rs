@@ -30,7 +30,7 @@ use crate::skeleton::{
     StyleTag, TrackingState,
 };
 use glam::{DQuat, DVec3};
-use serde::ser::{SerializeSeq, SerializeStruct};
+use serde::ser::SerializeStruct;
 use serde::{Deserialize, Serialize, Serializer};
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -192,13 +192,11 @@ impl HeaderLine {
 // ---- frame JSON, written without allocating ----
 
 struct FrameOut<'a>(&'a Frame);
-struct BodyOut<'a>(&'a Body);
-struct Positions<'a>(&'a [Joint]);
-struct Confidences<'a>(&'a [Joint]);
-struct States<'a>(&'a [Joint]);
-struct Orientations<'a>(&'a [Joint]);
-struct StyleOut<'a>(&'a StyleTag);
 struct Bodies<'a>(&'a [Body]);
+struct BodyOut<'a>(&'a Body);
+struct StyleOut<'a>(&'a StyleTag);
+/// A JSON array of one value per joint (`F` picks it), written without allocating.
+struct PerJoint<'a, F>(&'a [Joint], F);
 
 impl Serialize for FrameOut<'_> {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
@@ -222,11 +220,7 @@ impl Serialize for StyleOut<'_> {
 
 impl Serialize for Bodies<'_> {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut seq = s.serialize_seq(Some(self.0.len()))?;
-        for b in self.0 {
-            seq.serialize_element(&BodyOut(b))?;
-        }
-        seq.end()
+        s.collect_seq(self.0.iter().map(BodyOut))
     }
 }
 
@@ -236,53 +230,28 @@ impl Serialize for BodyOut<'_> {
         let with_orientations = joints.iter().any(|j| j.orientation.is_some());
         let mut st = s.serialize_struct("Body", if with_orientations { 5 } else { 4 })?;
         st.serialize_field("id", &self.0.id)?;
-        st.serialize_field("positions", &Positions(joints))?;
-        st.serialize_field("confidences", &Confidences(joints))?;
-        st.serialize_field("states", &States(joints))?;
+        st.serialize_field(
+            "positions",
+            &PerJoint(joints, |j: &Joint| j.position.to_array()),
+        )?;
+        st.serialize_field(
+            "confidences",
+            &PerJoint(joints, |j: &Joint| f64::from(j.confidence)),
+        )?;
+        st.serialize_field("states", &PerJoint(joints, |j: &Joint| j.state.to_kinect()))?;
         if with_orientations {
-            st.serialize_field("orientations", &Orientations(joints))?;
+            st.serialize_field(
+                "orientations",
+                &PerJoint(joints, |j: &Joint| j.orientation.map(|q| q.to_array())),
+            )?;
         }
         st.end()
     }
 }
 
-impl Serialize for Positions<'_> {
+impl<T: Serialize, F: Fn(&Joint) -> T> Serialize for PerJoint<'_, F> {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut seq = s.serialize_seq(Some(self.0.len()))?;
-        for j in self.0 {
-            seq.serialize_element(&j.position.to_array())?;
-        }
-        seq.end()
-    }
-}
-
-impl Serialize for Confidences<'_> {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut seq = s.serialize_seq(Some(self.0.len()))?;
-        for j in self.0 {
-            seq.serialize_element(&f64::from(j.confidence))?;
-        }
-        seq.end()
-    }
-}
-
-impl Serialize for States<'_> {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut seq = s.serialize_seq(Some(self.0.len()))?;
-        for j in self.0 {
-            seq.serialize_element(&j.state.to_kinect())?;
-        }
-        seq.end()
-    }
-}
-
-impl Serialize for Orientations<'_> {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut seq = s.serialize_seq(Some(self.0.len()))?;
-        for j in self.0 {
-            seq.serialize_element(&j.orientation.map(|q| q.to_array()))?;
-        }
-        seq.end()
+        s.collect_seq(self.0.iter().map(&self.1))
     }
 }
 
@@ -341,11 +310,7 @@ impl RecordingWriter<BufWriter<File>> {
     /// Flushes and syncs the file to disk.
     pub fn finish(self) -> Result<(), FormatError> {
         let label = self.label.clone();
-        let file = self
-            .into_inner()?
-            .into_inner()
-            .map_err(|e| FormatError::io(&label, e.into_error()))?;
-        file.sync_all().map_err(|e| FormatError::io(&label, e))
+        super::sync_file(self.into_inner()?, &label)
     }
 }
 
@@ -376,23 +341,12 @@ impl<W: Write> RecordingWriter<W> {
     /// Appends one frame as one line and flushes it. Allocates nothing. A body whose joint
     /// count is not the header skeleton's is an error, and nothing is written.
     pub fn write_frame(&mut self, frame: &Frame) -> Result<(), FormatError> {
-        if let Some(b) = frame
-            .bodies
-            .iter()
-            .find(|b| b.joints.len() != self.joint_count)
-        {
-            return Err(FormatError::invalid(
-                &self.label,
-                format!(
-                    "frame {} (t = {} µs), body {}: {} joints, but the recording's skeleton has {}",
-                    frame.seq,
-                    frame.time_us,
-                    b.id,
-                    b.joints.len(),
-                    self.joint_count
-                ),
-            ));
-        }
+        super::check_joint_count(
+            frame,
+            self.joint_count,
+            &self.label,
+            "the recording's skeleton",
+        )?;
         serde_json::to_writer(&mut self.out, &FrameOut(frame))
             .map_err(|e| json_error(&self.label, e))?;
         self.out
