@@ -137,7 +137,7 @@ pub fn write_file(
 
 /// The body `id` of frame `k`, if present.
 fn body_of(clip: &Clip, k: usize, id: u32) -> Option<&Body> {
-    clip.frames.get(k)?.bodies.iter().find(|b| b.id == id)
+    clip.frames.get(k)?.body(id)
 }
 
 /// Joints of body `id` at time `t_us`, interpolated between the recorded frames around it
@@ -217,11 +217,7 @@ pub fn render(
             clip.skeleton.name()
         ));
     }
-    let rate = if clip.rate_hz.is_finite() && clip.rate_hz > 0.0 {
-        clip.rate_hz
-    } else {
-        Clip::estimate_rate(&clip.frames).unwrap_or(30.0)
-    };
+    let rate = clip.effective_rate_hz();
     // Rest pose from every frame with the body.
     let mut est = RestEstimator::new(clip.frames.len().max(1));
     for f in &clip.frames {

@@ -50,7 +50,7 @@ pub fn animate_gif_to<W: Write>(
     })?;
     let mut scene = Scene::new(panels, options, cw, fig_h)?;
 
-    let fps = timing::playback_fps(timing::clip_rate(first.clip), options.fps)?;
+    let fps = timing::playback_fps(first.clip.effective_rate_hz(), options.fps)?;
     let duration = panels
         .iter()
         .map(|p| p.clip.duration_s())
@@ -132,7 +132,7 @@ pub fn animate_gif(
     options: &RenderOptions,
     path: &Path,
 ) -> Result<RenderSummary, RenderError> {
-    super::check_inputs(panels)?;
-    options.validate()?;
-    super::write_file(path, |out, name| animate_gif_to(panels, options, out, name))
+    super::write_preview_file(panels, options, path, |p, o, out, name| {
+        animate_gif_to(p, o, out, name)
+    })
 }

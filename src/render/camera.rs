@@ -170,14 +170,9 @@ impl Camera {
         }
     }
 
-    /// Pixel position of world point `p` in `area`, with `follow_u` the horizontal screen
-    /// coordinate (m) of the followed anchor (ignored by a fixed camera).
-    pub fn to_px(&self, area: Area, view: View, p: DVec3, follow_u: f64) -> (f32, f32) {
-        let (u, _) = self.project(view, p);
-        self.screen(area, u, p.y, follow_u)
-    }
-
-    /// Pixel position of screen coordinates (`u` horizontal, `y` world height, m).
+    /// Pixel position of screen coordinates (`u` horizontal, `y` world height, m) in
+    /// `area`, with `follow_u` the horizontal screen coordinate (m) of the followed anchor
+    /// (ignored by a fixed camera).
     pub fn screen(&self, area: Area, u: f64, y: f64, follow_u: f64) -> (f32, f32) {
         let centre = if self.follow { follow_u } else { self.centre_u };
         let px = area.x as f64 + area.w as f64 * 0.5 + (u - centre) * self.scale;
@@ -187,15 +182,16 @@ impl Camera {
     }
 
     /// The camera that shows every frame of every clip in `views` inside an `area_w` ×
-    /// `area_h` pixel figure area at one common scale. The heading is the first clip's
-    /// mean heading (0, the world's axes, when its hips are not available).
+    /// `area_h` pixel figure area at one common scale, with what fitting it measured. The
+    /// heading is the first clip's mean heading (0, the world's axes, when its hips are
+    /// not available).
     pub fn fit(
         clips: &[&Clip],
         views: &[View],
         area_w: u32,
         area_h: u32,
         follow: bool,
-    ) -> Result<Camera, RenderError> {
+    ) -> Result<FittedCamera, RenderError> {
         let first = clips.first().ok_or(RenderError::NoPanels)?;
         let yaw = mean_heading(first).unwrap_or(0.0);
         let mut cam = Camera {
@@ -207,6 +203,8 @@ impl Camera {
         };
         let (mut half_w, mut u_lo, mut u_hi) = (0.0f64, f64::INFINITY, f64::NEG_INFINITY);
         let (mut y_lo, mut y_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        let mut grounds = Vec::with_capacity(clips.len());
+        let mut follow_tracks = Vec::with_capacity(clips.len() * views.len());
         for clip in clips {
             if clip.frames.is_empty() {
                 return Err(RenderError::EmptyClip(clip.source.clone()));
@@ -214,6 +212,7 @@ impl Camera {
             let ground =
                 ground_level(clip).ok_or_else(|| RenderError::NoPositions(clip.source.clone()))?;
             y_lo = y_lo.min(ground);
+            grounds.push(ground);
             let sk = &clip.skeleton;
             let shown = shown_joints(sk);
             let tracks: Vec<Vec<f64>> =
@@ -238,6 +237,7 @@ impl Camera {
                     }
                 }
             }
+            follow_tracks.extend(tracks);
         }
         if !(y_hi.is_finite() && y_lo.is_finite()) {
             return Err(RenderError::NoPositions(first.source.clone()));
@@ -250,8 +250,22 @@ impl Camera {
         cam.scale = (usable_h / height).min(usable_w / (2.0 * half));
         cam.floor_y = y_lo;
         cam.centre_u = 0.5 * (u_lo + u_hi);
-        Ok(cam)
+        Ok(FittedCamera {
+            camera: cam,
+            grounds,
+            follow_tracks,
+        })
     }
+}
+
+/// What [`Camera::fit`] returns: the camera, and what fitting it measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FittedCamera {
+    pub camera: Camera,
+    /// Per clip, its [`ground_level`].
+    pub grounds: Vec<f64>,
+    /// Per clip and view (clip-major), its [`follow_track`].
+    pub follow_tracks: Vec<Vec<f64>>,
 }
 
 /// The circular mean of a clip's heading (first body of each frame), radians.

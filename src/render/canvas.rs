@@ -92,12 +92,18 @@ pub fn polyline(pixmap: &mut Pixmap, points: &[(f32, f32)], width: f32, color: R
     }
 }
 
+/// The circle of radius `r` around (`x`, `y`); `None` (nothing to draw) for a non-finite
+/// centre or a radius that is not above 0.
+fn circle(x: f32, y: f32, r: f32) -> Option<tiny_skia::Path> {
+    if !(x.is_finite() && y.is_finite() && r > 0.0) {
+        return None;
+    }
+    PathBuilder::from_circle(x, y, r)
+}
+
 /// A filled disc of radius `r` pixels.
 pub fn dot(pixmap: &mut Pixmap, x: f32, y: f32, r: f32, color: Rgb) {
-    if !(x.is_finite() && y.is_finite() && r > 0.0) {
-        return;
-    }
-    if let Some(path) = PathBuilder::from_circle(x, y, r) {
+    if let Some(path) = circle(x, y, r) {
         pixmap.fill_path(
             &path,
             &paint(color),
@@ -110,10 +116,7 @@ pub fn dot(pixmap: &mut Pixmap, x: f32, y: f32, r: f32, color: Rgb) {
 
 /// A circle outline of radius `r` pixels.
 pub fn ring(pixmap: &mut Pixmap, x: f32, y: f32, r: f32, width: f32, color: Rgb) {
-    if !(x.is_finite() && y.is_finite() && r > 0.0) {
-        return;
-    }
-    if let Some(path) = PathBuilder::from_circle(x, y, r) {
+    if let Some(path) = circle(x, y, r) {
         pixmap.stroke_path(
             &path,
             &paint(color),

@@ -178,6 +178,20 @@ fn legend_height(n: usize) -> f32 {
     n as f32 * 22.0 + 8.0
 }
 
+/// The axes: the left and bottom edges of `plot`.
+fn draw_axes(pixmap: &mut Pixmap, plot: Area) {
+    canvas::line(pixmap, plot.x, plot.y, plot.x, plot.bottom(), 1.5, GROUND);
+    canvas::line(
+        pixmap,
+        plot.x,
+        plot.bottom(),
+        plot.right(),
+        plot.bottom(),
+        1.5,
+        GROUND,
+    );
+}
+
 /// Lays out title, axes and labels in `area` for the given ranges and draws them.
 #[allow(clippy::too_many_arguments)]
 fn draw_frame(
@@ -243,17 +257,7 @@ fn draw_frame(
             canvas::line(pixmap, x, plot.y, x, plot.bottom(), 1.0, GRID);
         }
     }
-    // Axes.
-    canvas::line(pixmap, plot.x, plot.y, plot.x, plot.bottom(), 1.5, GROUND);
-    canvas::line(
-        pixmap,
-        plot.x,
-        plot.bottom(),
-        plot.right(),
-        plot.bottom(),
-        1.5,
-        GROUND,
-    );
+    draw_axes(pixmap, plot);
     if y_lo < 0.0 && y_hi > 0.0 {
         let (_, y0) = layout.px(x_range.0, 0.0);
         canvas::line(pixmap, plot.x, y0, plot.right(), y0, 1.5, GROUND);
@@ -457,16 +461,7 @@ pub fn draw_line_chart(pixmap: &mut Pixmap, area: Area, chart: &LineChart) -> Ch
         }
         canvas::blit(pixmap, &layer, ox as i32, oy as i32);
         // Axes again, over the layer's edge.
-        canvas::line(pixmap, plot.x, plot.y, plot.x, plot.bottom(), 1.5, GROUND);
-        canvas::line(
-            pixmap,
-            plot.x,
-            plot.bottom(),
-            plot.right(),
-            plot.bottom(),
-            1.5,
-            GROUND,
-        );
+        draw_axes(pixmap, plot);
     }
     if chart.legend {
         let entries: Vec<_> = chart

@@ -100,8 +100,9 @@ impl FigureRig {
                 .get(i)
                 .filter(|j| self.shown[i] && drawable(j))
                 .map(|j| {
-                    let (x, y) = camera.to_px(area, view, j.position, follow_u);
-                    (x, y, camera.project(view, j.position).1)
+                    let (u, depth) = camera.project(view, j.position);
+                    let (x, y) = camera.screen(area, u, j.position.y, follow_u);
+                    (x, y, depth)
                 });
         }
         self.order.clear();

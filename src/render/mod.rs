@@ -193,6 +193,24 @@ fn check_inputs(panels: &[Panel]) -> Result<(), RenderError> {
     Ok(())
 }
 
+/// Writes a preview of `panels` to `path` with `draw` (one of the `*_to` renderers),
+/// after the checks that need no file: no file is created for bad inputs or options.
+fn write_preview_file(
+    panels: &[Panel],
+    options: &RenderOptions,
+    path: &Path,
+    draw: impl FnOnce(
+        &[Panel],
+        &RenderOptions,
+        &mut std::io::BufWriter<std::fs::File>,
+        &str,
+    ) -> Result<RenderSummary, RenderError>,
+) -> Result<RenderSummary, RenderError> {
+    check_inputs(panels)?;
+    options.validate()?;
+    write_file(path, |out, name| draw(panels, options, out, name))
+}
+
 /// Creates `path`, lets `draw` write into it (`draw` gets the writer and the path as
 /// text for its messages) and flushes it. On any error the file is removed, so that no
 /// partial image is left behind.

@@ -46,12 +46,6 @@ impl<'a> Panel<'a> {
         self
     }
 
-    /// The same panel with another title.
-    pub fn with_title(mut self, title: impl Into<String>) -> Panel<'a> {
-        self.title = title.into();
-        self
-    }
-
     /// True when some frame carries an emotion.
     pub fn has_style_tags(&self) -> bool {
         self.clip.frames.iter().any(|f| f.style.emotion.is_some())

@@ -242,9 +242,19 @@ pub fn plot_spectrum_to<W: Write>(
 ) -> Result<PlotSummary, RenderError> {
     check_size(plot.width, plot.height)?;
     let chart = spectrum_chart(clips, plot)?;
+    draw_spectrum(&chart, plot, out, name)
+}
+
+/// Draws the [`spectrum_chart`] `chart` of `plot` into `out` (PNG).
+fn draw_spectrum<W: Write>(
+    chart: &LineChart,
+    plot: &SpectrumPlot,
+    out: W,
+    name: &str,
+) -> Result<PlotSummary, RenderError> {
     let mut pixmap = canvas::new_pixmap(plot.width, plot.height, BACKGROUND)?;
     let area = Area::new(0.0, 0.0, plot.width as f32, plot.height as f32);
-    let layout = chart::draw_line_chart(&mut pixmap, area, &chart);
+    let layout = chart::draw_line_chart(&mut pixmap, area, chart);
     finish_png(out, &pixmap, name, vec![layout])
 }
 
@@ -255,9 +265,9 @@ pub fn plot_spectrum(
     path: &Path,
 ) -> Result<PlotSummary, RenderError> {
     // Analyse first, so a bad joint or clip leaves no file behind.
-    spectrum_chart(clips, plot)?;
+    let chart = spectrum_chart(clips, plot)?;
     check_size(plot.width, plot.height)?;
-    write_file(path, |out, name| plot_spectrum_to(clips, plot, out, name))
+    write_file(path, |out, name| draw_spectrum(&chart, plot, out, name))
 }
 
 /// Draws a title line across the top of `pixmap`, `height` pixels tall.
@@ -282,19 +292,22 @@ fn draw_title(pixmap: &mut tiny_skia::Pixmap, title: &str, height: f32) {
 /// Height of the title strip of multi-chart images, pixels.
 const TITLE_H: f32 = 40.0;
 
-/// Draws what `model` adds for `joint` (a Kinect v2 name): one row per body-part class
-/// the model has, one column per axis, `delta` (the style's amplitude minus neutral) with
-/// the neutral amplitude for scale, in cm, up to `max_hz` (default: the model's whole
-/// axis). Each chart's title gives the signed posture (mean) offset. `cell` is the size of
-/// one chart.
-pub fn plot_style_to<W: Write>(
+/// What [`plot_style_to`] draws: the joint, the classes that have it and the image size,
+/// after every check that needs no drawing.
+struct StylePlan {
+    joint: KinectJoint,
+    classes: Vec<BodyClass>,
+    width: u32,
+    height: u32,
+}
+
+/// Checks the options of [`plot_style_to`] and finds what it draws.
+fn style_plan(
     model: &StyleModel,
     joint: &str,
     cell: (u32, u32),
     max_hz: Option<f64>,
-    out: W,
-    name: &str,
-) -> Result<PlotSummary, RenderError> {
+) -> Result<StylePlan, RenderError> {
     check_size(cell.0, cell.1)?;
     if let Some(m) = max_hz
         && !(m.is_finite() && m > 0.0)
@@ -341,6 +354,33 @@ pub fn plot_style_to<W: Write>(
     let width = cell.0 * 3;
     let height = (TITLE_H as u32).saturating_add(cell.1.saturating_mul(classes.len() as u32));
     check_size(width, height)?;
+    Ok(StylePlan {
+        joint: k,
+        classes,
+        width,
+        height,
+    })
+}
+
+/// Draws what `model` adds for `joint` (a Kinect v2 name): one row per body-part class
+/// the model has, one column per axis, `delta` (the style's amplitude minus neutral) with
+/// the neutral amplitude for scale, in cm, up to `max_hz` (default: the model's whole
+/// axis). Each chart's title gives the signed posture (mean) offset. `cell` is the size of
+/// one chart.
+pub fn plot_style_to<W: Write>(
+    model: &StyleModel,
+    joint: &str,
+    cell: (u32, u32),
+    max_hz: Option<f64>,
+    out: W,
+    name: &str,
+) -> Result<PlotSummary, RenderError> {
+    let StylePlan {
+        joint: k,
+        classes,
+        width,
+        height,
+    } = style_plan(model, joint, cell, max_hz)?;
     let mut pixmap = canvas::new_pixmap(width, height, BACKGROUND)?;
     draw_title(
         &mut pixmap,
@@ -405,14 +445,7 @@ pub fn plot_style(
     path: &Path,
 ) -> Result<PlotSummary, RenderError> {
     // Check the joint before creating the file.
-    plot_style_to(
-        model,
-        joint,
-        cell,
-        max_hz,
-        std::io::sink(),
-        &path.display().to_string(),
-    )?;
+    style_plan(model, joint, cell, max_hz)?;
     write_file(path, |out, name| {
         plot_style_to(model, joint, cell, max_hz, out, name)
     })

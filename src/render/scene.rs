@@ -2,7 +2,7 @@
 //! cell (ground line with distance ticks, the bodies of one frame, the view name and a
 //! counter), all panels sharing one [`Camera`].
 
-use super::camera::{self, Camera, View};
+use super::camera::{Camera, View};
 use super::canvas::{self, Area};
 use super::figure::{FigureRig, FigureStyle, Shot};
 use super::panel::Panel;
@@ -50,36 +50,20 @@ impl<'p, 'a> Scene<'p, 'a> {
                 COUNTER_H + 40
             )));
         }
-        if panels.is_empty() {
-            return Err(RenderError::NoPanels);
-        }
-        for p in panels {
-            if p.clip.frames.is_empty() {
-                return Err(RenderError::EmptyClip(p.clip.source.clone()));
-            }
-        }
+        super::check_inputs(panels)?;
         let views = options.views.list().to_vec();
         let clips: Vec<_> = panels.iter().map(|p| p.clip).collect();
-        let camera = Camera::fit(&clips, &views, cell_w, cell_h - COUNTER_H, options.follow)?;
-        let grounds = clips
-            .iter()
-            .map(|c| {
-                camera::ground_level(c).ok_or_else(|| RenderError::NoPositions(c.source.clone()))
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+        let fitted = Camera::fit(&clips, &views, cell_w, cell_h - COUNTER_H, options.follow)?;
         Ok(Scene {
             tagged: panels.iter().map(|p| p.has_style_tags()).collect(),
             rigs: clips.iter().map(|c| FigureRig::new(&c.skeleton)).collect(),
             style: FigureStyle::for_height(cell_h as f32),
-            follow: clips
-                .iter()
-                .flat_map(|c| views.iter().map(|&v| camera::follow_track(c, &camera, v)))
-                .collect(),
+            follow: fitted.follow_tracks,
             cell: canvas::new_pixmap(cell_w, cell_h, BACKGROUND)?,
             panels,
             views,
-            camera,
-            grounds,
+            camera: fitted.camera,
+            grounds: fitted.grounds,
         })
     }
 

@@ -192,9 +192,7 @@ pub fn contact_sheet_png(
     options: &RenderOptions,
     path: &Path,
 ) -> Result<RenderSummary, RenderError> {
-    super::check_inputs(panels)?;
-    options.validate()?;
-    super::write_file(path, |out, name| {
-        contact_sheet_png_to(panels, options, out, name)
+    super::write_preview_file(panels, options, path, |p, o, out, name| {
+        contact_sheet_png_to(p, o, out, name)
     })
 }

@@ -27,15 +27,6 @@ pub struct Schedule {
     pub delays_cs: Vec<u16>,
 }
 
-/// The clip's frame rate, Hz: the nominal rate, else estimated from timestamps, else 30.
-pub fn clip_rate(clip: &Clip) -> f64 {
-    if clip.rate_hz.is_finite() && clip.rate_hz > 0.0 {
-        clip.rate_hz
-    } else {
-        Clip::estimate_rate(&clip.frames).unwrap_or(30.0)
-    }
-}
-
 /// The output frame rate for a clip at `rate_hz` when `requested` (or nothing) was asked.
 pub fn playback_fps(rate_hz: f64, requested: Option<f64>) -> Result<f64, RenderError> {
     match requested {
@@ -184,10 +175,12 @@ mod tests {
         assert_eq!(frame_at(&clip, 99.0), 4);
         assert_eq!(frame_at(&clip, -1.0), 0);
         assert!(
-            (clip_rate(&Clip {
+            (Clip {
                 rate_hz: 0.0,
                 ..clip.clone()
-            }) - 30.0)
+            }
+            .effective_rate_hz()
+                - 30.0)
                 .abs()
                 < 0.1
         );

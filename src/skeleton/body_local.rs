@@ -7,6 +7,15 @@
 use super::{Body, KinectJoint, Skeleton};
 use glam::{DQuat, DVec3};
 
+/// The position of the joint of `body` that stands for `k`, if mapped and finite.
+fn finite_position(skeleton: &Skeleton, body: &Body, k: KinectJoint) -> Option<DVec3> {
+    skeleton
+        .kinect_index(k)
+        .and_then(|i| body.joints.get(i))
+        .map(|j| j.position)
+        .filter(|p| p.is_finite())
+}
+
 /// A rigid yaw-plus-translation transform from body-local to world coordinates.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BodyFrame {
@@ -27,13 +36,7 @@ impl BodyFrame {
     /// hips when the skeleton has no SpineBase (NiTE2). `None` when those joints are
     /// missing or non-finite.
     pub fn pelvis(skeleton: &Skeleton, body: &Body) -> Option<DVec3> {
-        let pos = |k| {
-            skeleton
-                .kinect_index(k)
-                .and_then(|i| body.joints.get(i))
-                .map(|j| j.position)
-                .filter(|p| p.is_finite())
-        };
+        let pos = |k| finite_position(skeleton, body, k);
         pos(KinectJoint::SpineBase).or_else(|| {
             let (l, r) = (pos(KinectJoint::HipLeft)?, pos(KinectJoint::HipRight)?);
             Some((l + r) * 0.5)
@@ -43,15 +46,8 @@ impl BodyFrame {
     /// The frame of `body` from its pelvis and hips. `None` when the hips are missing,
     /// non-finite, or (nearly) vertical above each other so that no heading exists.
     pub fn from_body(skeleton: &Skeleton, body: &Body) -> Option<BodyFrame> {
-        let hip = |k| {
-            skeleton
-                .kinect_index(k)
-                .and_then(|i| body.joints.get(i))
-                .map(|j| j.position)
-                .filter(|p| p.is_finite())
-        };
-        let left = hip(KinectJoint::HipLeft)?;
-        let right = hip(KinectJoint::HipRight)?;
+        let left = finite_position(skeleton, body, KinectJoint::HipLeft)?;
+        let right = finite_position(skeleton, body, KinectJoint::HipRight)?;
         let pelvis = Self::pelvis(skeleton, body)?;
         Self::from_hips(pelvis, left, right)
     }

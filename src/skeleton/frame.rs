@@ -254,19 +254,14 @@ impl Clip {
             .collect()
     }
 
-    /// Positions of joint `j` of the first body of every frame (NaN where a frame has no
-    /// body), metres.
-    pub fn joint_track(&self, j: usize) -> Vec<DVec3> {
-        self.frames
-            .iter()
-            .map(|f| {
-                f.bodies
-                    .first()
-                    .and_then(|b| b.joints.get(j))
-                    .map(|jt| jt.position)
-                    .unwrap_or(DVec3::NAN)
-            })
-            .collect()
+    /// The frame rate to play the clip at, Hz: the nominal rate when it is a positive
+    /// number, else the one its timestamps show ([`Clip::estimate_rate`]), else 30.
+    pub fn effective_rate_hz(&self) -> f64 {
+        if self.rate_hz.is_finite() && self.rate_hz > 0.0 {
+            self.rate_hz
+        } else {
+            Clip::estimate_rate(&self.frames).unwrap_or(30.0)
+        }
     }
 
     /// Estimates the frame rate from the median frame interval (Hz); `None` with fewer than

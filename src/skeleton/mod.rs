@@ -279,13 +279,7 @@ impl Skeleton {
         BodyPart::Trunk
     }
 
-    /// A copy of this skeleton with the Kinect map taken from `map` (BVH names -> Kinect).
-    pub fn with_joint_map(&self, map: &JointMap) -> Result<Skeleton, JointMapError> {
-        map.apply(self)
-    }
-
-    /// True when the skeleton maps the joints a body-local frame needs (hips, or the pelvis
-    /// and at least one hip).
+    /// True when the skeleton maps the joints a body-local frame needs: both hips.
     pub fn has_body_frame(&self) -> bool {
         self.kinect_index(KinectJoint::HipLeft).is_some()
             && self.kinect_index(KinectJoint::HipRight).is_some()
