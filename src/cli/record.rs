@@ -5,14 +5,13 @@
 use crate::capture::{CaptureConfig, Source};
 use crate::config::Config;
 use crate::formats::FileKind;
-use crate::formats::recording::{RecordingHeader, RecordingWriter};
 use crate::pipeline::{self, FrameHook, PassThrough, PipelineOptions, Stage};
 use crate::sink::{self, SinkConfig};
 use crate::telemetry::Telemetry;
 use anyhow::Context;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 /// Record a live session to a .mcr recording.
@@ -75,16 +74,6 @@ pub fn stylized_path(out: &Path) -> PathBuf {
     out.with_file_name(format!("{stem}.stylized.mcr"))
 }
 
-fn recording_writer(path: &Path, source: &dyn Source) -> anyhow::Result<FrameHook> {
-    let header = RecordingHeader::new(
-        source.skeleton(),
-        source.nominal_rate_hz(),
-        source.describe(),
-    );
-    let mut w = RecordingWriter::create(path, &header)?;
-    Ok(Box::new(move |f| w.write_frame(f)))
-}
-
 pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
     let mut config = config.clone();
     if let Some(e) = &args.emotion {
@@ -96,14 +85,7 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
     if args.no_status {
         config.stream.status_interval_s = 0.0;
     }
-    config.validate().map_err(|e| {
-        anyhow::anyhow!(
-            "{}: found {}, expected {} (from a flag or the config)",
-            e.key,
-            e.found,
-            e.expected
-        )
-    })?;
+    super::stream::check_flags(&config)?;
     if let Some(d) = args.duration
         && !(d.is_finite() && d > 0.0)
     {
@@ -126,7 +108,12 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
     let source = open_live_source(&spec, &config.capture)
         .with_context(|| format!("opening the source `{spec}`"))?;
 
-    let raw = recording_writer(&out, source.as_ref())?;
+    let raw = super::stream::output_writer(
+        &out,
+        &source.skeleton(),
+        source.nominal_rate_hz(),
+        &source.describe(),
+    )?;
     let telemetry = Arc::new(Telemetry::new());
     let (stage, output): (Box<dyn Stage>, Option<FrameHook>) =
         if args.stylized || !args.osc.is_empty() {
@@ -157,16 +144,7 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
         };
     let sinks = sink::build_all(&args.osc)?;
 
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        // A second Ctrl-C while shutting down exits at once (everything written is on disk).
-        let _ = ctrlc::set_handler(move || {
-            if stop.swap(true, Ordering::Relaxed) {
-                std::process::exit(130);
-            }
-        });
-    }
+    let stop = super::stream::stop_on_ctrl_c();
     if let Some(seconds) = args.duration {
         let stop = stop.clone();
         std::thread::Builder::new()
@@ -185,15 +163,13 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
         source.describe(),
         out.display()
     );
-    let status_interval = (config.stream.status_interval_s > 0.0)
-        .then(|| Duration::from_secs_f64(config.stream.status_interval_s));
     let summary = pipeline::run(
         source,
         stage,
         sinks,
         PipelineOptions {
             queue_frames: config.stream.queue_frames,
-            status_interval,
+            status_interval: super::stream::status_interval(&config),
             raw_writer: Some(raw),
             output_writer: output,
             ..Default::default()

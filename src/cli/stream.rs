@@ -157,15 +157,39 @@ pub fn effective_config(args: &StreamArgs, config: &Config) -> anyhow::Result<Co
     if let Some(p) = args.control_port {
         c.control.port = p;
     }
-    c.validate().map_err(|e| {
+    check_flags(&c)?;
+    Ok(c)
+}
+
+/// Validates a configuration the command-line flags were applied over.
+pub(crate) fn check_flags(config: &Config) -> anyhow::Result<()> {
+    config.validate().map_err(|e| {
         anyhow::anyhow!(
             "{}: found {}, expected {} (from a flag or the config)",
             e.key,
             e.found,
             e.expected
         )
-    })?;
-    Ok(c)
+    })
+}
+
+/// A stop flag that Ctrl-C sets; a second Ctrl-C while shutting down exits at once
+/// (everything written is on disk: writers flush every frame).
+pub(crate) fn stop_on_ctrl_c() -> Arc<AtomicBool> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    let _ = ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::Relaxed) {
+            std::process::exit(130);
+        }
+    });
+    stop
+}
+
+/// How often the status line is printed (`None`: never, `stream.status_interval_s` = 0).
+pub(crate) fn status_interval(config: &Config) -> Option<Duration> {
+    (config.stream.status_interval_s > 0.0)
+        .then(|| Duration::from_secs_f64(config.stream.status_interval_s))
 }
 
 /// The process stage for the configured style, and the style library live control
@@ -309,32 +333,21 @@ fn keeping(preview: SharedPreview, mut next: Option<FrameHook>) -> FrameHook {
 /// A writer for `--out`: a recording or a wide CSV, flushed every frame.
 pub fn output_writer(
     path: &Path,
-    skeleton: &crate::skeleton::Skeleton,
+    skeleton: &Arc<crate::skeleton::Skeleton>,
     rate_hz: f64,
     source: &str,
 ) -> anyhow::Result<FrameHook> {
-    use crate::formats::{
-        FileKind,
-        csv_export::CsvWriter,
-        recording::{RecordingHeader, RecordingWriter},
-    };
-    let kind = FileKind::of(path)?;
-    Ok(match kind {
-        FileKind::Recording => {
-            let header = RecordingHeader::new(Arc::new(skeleton.clone()), rate_hz, source);
-            let mut w = RecordingWriter::create(path, &header)?;
-            Box::new(move |f| w.write_frame(f))
-        }
-        FileKind::KinectCsv => {
-            let mut w = CsvWriter::create(path, skeleton)?;
-            Box::new(move |f| w.write_frame(f))
-        }
-        FileKind::Bvh => anyhow::bail!(
+    use crate::formats::{FileKind, FrameWriter, RecordingHeader};
+    if FileKind::of(path)? == FileKind::Bvh {
+        anyhow::bail!(
             "--out {}: a live stream is written as .mcr or .csv; convert it afterwards with `moodcast convert {} out.bvh`",
             path.display(),
             path.with_extension("mcr").display()
-        ),
-    })
+        );
+    }
+    let header = RecordingHeader::new(skeleton.clone(), rate_hz, source);
+    let mut w = FrameWriter::create(path, &header)?;
+    Ok(Box::new(move |f| w.write_frame(f)))
 }
 
 pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
@@ -394,29 +407,18 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
         }
         None => None,
     };
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        // A second Ctrl-C while shutting down exits at once.
-        let _ = ctrlc::set_handler(move || {
-            if stop.swap(true, Ordering::Relaxed) {
-                std::process::exit(130);
-            }
-        });
-    }
+    let stop = stop_on_ctrl_c();
     tracing::info!("source: {}", source.describe());
     for s in &sinks {
         tracing::info!("target: {}", s.label());
     }
-    let status_interval = (config.stream.status_interval_s > 0.0)
-        .then(|| Duration::from_secs_f64(config.stream.status_interval_s));
     let summary = pipeline::run(
         source,
         stage,
         sinks,
         PipelineOptions {
             queue_frames: config.stream.queue_frames,
-            status_interval,
+            status_interval: status_interval(&config),
             output_writer: output,
             raw_writer: raw,
             controls: controls.receiver.clone(),
