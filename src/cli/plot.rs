@@ -2,11 +2,11 @@
 //! (see `render::plots`).
 
 use super::features::ReadArgs;
-use super::render::parse_size;
+use super::render::{parse_size, read_clips};
 use crate::config::Config;
 use crate::render::plots::{self, SpectrumPlot};
+use crate::skeleton::Clip;
 use crate::style::model::{Axis, StyleModel};
-use anyhow::Context;
 use std::path::{Path, PathBuf};
 
 /// A body-local axis.
@@ -150,43 +150,29 @@ fn file_name(p: &Path) -> String {
         .unwrap_or_else(|| p.display().to_string())
 }
 
-/// Reads IN and the --compare clips, each with its label (--label or the file name).
+/// Reads IN and the --compare clips (see [`super::render::read_clips`]), and their labels
+/// (--label or the file name).
 fn read_labelled(
     read: &ReadArgs,
     input: &Path,
     compare: &[PathBuf],
     labels: &[String],
-) -> anyhow::Result<Vec<(crate::skeleton::Clip, String)>> {
-    let paths: Vec<&Path> = std::iter::once(input)
+) -> anyhow::Result<(Vec<Clip>, Vec<String>)> {
+    let clips = read_clips(read, input, compare, labels.len())?;
+    let labels = std::iter::once(input)
         .chain(compare.iter().map(PathBuf::as_path))
-        .collect();
-    if labels.len() > paths.len() {
-        anyhow::bail!(
-            "{} --label values for {} clips: give at most one label per clip, in order (IN first)",
-            labels.len(),
-            paths.len()
-        );
-    }
-    paths
-        .iter()
         .enumerate()
-        .map(|(i, p)| {
-            let mut clip = read
-                .read(p)
-                .with_context(|| format!("reading {}", p.display()))?;
-            // Errors name the file given (a recording's header may name its origin).
-            clip.source = p.display().to_string();
-            Ok((clip, labels.get(i).cloned().unwrap_or_else(|| file_name(p))))
-        })
-        .collect()
+        .map(|(i, p)| labels.get(i).cloned().unwrap_or_else(|| file_name(p)))
+        .collect();
+    Ok((clips, labels))
 }
 
 pub fn run(args: Args, _config: &Config) -> anyhow::Result<()> {
     match args.what {
         PlotCommand::Spectrum(a) => {
             check_png(&a.out)?;
-            let clips = read_labelled(&a.read, &a.input, &a.compare, &a.label)?;
-            let refs: Vec<_> = clips.iter().map(|(c, l)| (c, l.clone())).collect();
+            let (clips, labels) = read_labelled(&a.read, &a.input, &a.compare, &a.label)?;
+            let refs: Vec<_> = clips.iter().zip(labels).collect();
             let plot = SpectrumPlot {
                 max_hz: a.max_hz,
                 include_dc: a.dc,
@@ -217,8 +203,8 @@ pub fn run(args: Args, _config: &Config) -> anyhow::Result<()> {
         }
         PlotCommand::Features(a) => {
             check_png(&a.out)?;
-            let clips = read_labelled(&a.read, &a.input, &a.compare, &a.label)?;
-            let refs: Vec<_> = clips.iter().map(|(c, l)| (c, l.clone())).collect();
+            let (clips, labels) = read_labelled(&a.read, &a.input, &a.compare, &a.label)?;
+            let refs: Vec<_> = clips.iter().zip(labels).collect();
             let s = plots::plot_features(&refs, a.size, &a.out)?;
             tracing::info!(
                 "wrote {}: {}x{} pixels, {} clip(s)",

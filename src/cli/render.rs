@@ -4,8 +4,9 @@
 use super::features::ReadArgs;
 use crate::config::Config;
 use crate::render::{self, ImageKind, Panel, RenderOptions, ViewSet};
+use crate::skeleton::Clip;
 use anyhow::Context;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Which views to draw.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -82,28 +83,39 @@ pub struct Args {
     pub read: ReadArgs,
 }
 
-pub fn run(args: Args, _config: &Config) -> anyhow::Result<()> {
-    let kind = ImageKind::of(&args.out)?;
-    let paths: Vec<&PathBuf> = std::iter::once(&args.input).chain(&args.compare).collect();
-    if args.label.len() > paths.len() {
+/// Reads IN and the --compare clips, in order, after checking that at most one --label
+/// value was given per clip. Each clip's source is the path given, so that errors and
+/// titles name it (a recording's header may name its origin).
+pub(crate) fn read_clips(
+    read: &ReadArgs,
+    input: &Path,
+    compare: &[PathBuf],
+    labels: usize,
+) -> anyhow::Result<Vec<Clip>> {
+    let paths: Vec<&Path> = std::iter::once(input)
+        .chain(compare.iter().map(PathBuf::as_path))
+        .collect();
+    if labels > paths.len() {
         anyhow::bail!(
-            "{} --label values for {} clips: give at most one label per clip, in order (IN first)",
-            args.label.len(),
+            "{labels} --label values for {} clips: give at most one label per clip, in order (IN first)",
             paths.len()
         );
     }
-    // Errors and titles name the file given (a recording's header may name its origin).
-    let clips = paths
+    paths
         .iter()
         .map(|p| {
-            let mut clip = args
-                .read
+            let mut clip = read
                 .read(p)
                 .with_context(|| format!("reading {}", p.display()))?;
             clip.source = p.display().to_string();
             Ok(clip)
         })
-        .collect::<anyhow::Result<Vec<_>>>()?;
+        .collect()
+}
+
+pub fn run(args: Args, _config: &Config) -> anyhow::Result<()> {
+    let kind = ImageKind::of(&args.out)?;
+    let clips = read_clips(&args.read, &args.input, &args.compare, args.label.len())?;
     let panels: Vec<Panel> = clips
         .iter()
         .enumerate()
