@@ -5,7 +5,7 @@ use crate::config::Config;
 use crate::style::classes::BodyClass;
 use crate::style::evaluate::{EvaluateOptions, evaluate};
 use crate::style::learn::{LearnOptions, PairsFile};
-use crate::style::transfer::{BodyScale, TransferMode, TransferOptions};
+use crate::style::transfer::{TransferMode, TransferOptions};
 use anyhow::Context;
 use std::path::PathBuf;
 
@@ -90,11 +90,7 @@ pub fn run(args: Args, _config: &Config) -> anyhow::Result<()> {
         transfer: TransferOptions {
             intensity: args.intensity,
             class: args.class,
-            body_scale: if args.no_body_scale {
-                BodyScale::Off
-            } else {
-                BodyScale::Auto
-            },
+            body_scale: super::stylize::body_scale(args.no_body_scale),
             ..TransferOptions::default()
         },
     };

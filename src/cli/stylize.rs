@@ -65,6 +65,15 @@ pub struct Args {
     pub read: ReadArgs,
 }
 
+/// The body-size scaling `--no-body-scale` asks for.
+pub(crate) fn body_scale(no_body_scale: bool) -> BodyScale {
+    if no_body_scale {
+        BodyScale::Off
+    } else {
+        BodyScale::Auto
+    }
+}
+
 pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
     // Checks the output's and the preview's extensions before any work.
     FileKind::of(&args.out)?;
@@ -98,11 +107,7 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
         mode,
         intensity,
         class: args.class,
-        body_scale: if args.no_body_scale {
-            BodyScale::Off
-        } else {
-            BodyScale::Auto
-        },
+        body_scale: body_scale(args.no_body_scale),
         ..TransferOptions::default()
     };
     let (out, report) = stylize_clip(&clip, &model, &options)?;
