@@ -569,22 +569,13 @@ impl Stage for StreamStage {
 /// returns what came out: the same frames and times, each holding the stylized motion
 /// of `d` frames earlier (the first `d` frames hold no bodies).
 pub fn stream_clip(clip: &Clip, options: &StreamOptions) -> Result<Clip, StreamError> {
-    let mut stage = StreamStage::new(clip.skeleton.clone(), clip_rate_hz(clip), options)?;
+    let mut stage = StreamStage::new(clip.skeleton.clone(), clip.effective_rate_hz(), options)?;
     let mut out = clip.clone();
     for f in &mut out.frames {
         stage.process(f);
     }
     out.source = format!("{} (streamed: {})", clip.source, stage.describe());
     Ok(out)
-}
-
-/// The rate a clip is streamed at: its own, else the one its times show, else 30 Hz.
-fn clip_rate_hz(clip: &Clip) -> f64 {
-    if clip.rate_hz.is_finite() && clip.rate_hz > 0.0 {
-        clip.rate_hz
-    } else {
-        Clip::estimate_rate(&clip.frames).unwrap_or(30.0)
-    }
 }
 
 #[cfg(test)]

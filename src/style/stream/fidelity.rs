@@ -20,7 +20,7 @@
 //!
 //! Sums are pooled over bodies and clips, so a table row is one figure for a whole set.
 
-use super::{StreamError, StreamOptions, clip_rate_hz, stream_clip};
+use super::{StreamError, StreamOptions, stream_clip};
 use crate::skeleton::Clip;
 use crate::style::model::StyleModel;
 use crate::style::transfer::{TransferError, TransferOptions, stylize_clip};
@@ -140,7 +140,7 @@ pub fn measure_clip(
     latencies: &[usize],
     class: ClassChoice,
 ) -> Result<ClipFidelity, FidelityError> {
-    let rate = clip_rate_hz(clip);
+    let rate = clip.effective_rate_hz();
     let n = options.window_frames(rate);
     let centred = n / 2;
     let offline_options = TransferOptions {
