@@ -82,6 +82,38 @@ impl BodyFrame {
     pub fn to_world(&self, local: DVec3) -> DVec3 {
         self.rotation() * local + self.origin
     }
+
+    /// The same mapping with both rotations made once, for loops over a body's joints
+    /// (each [`BodyFrame::to_local`] / [`BodyFrame::to_world`] call builds its rotation
+    /// from the yaw: a sine and a cosine).
+    pub fn transform(&self) -> BodyTransform {
+        BodyTransform {
+            origin: self.origin,
+            to_world: self.rotation(),
+            to_local: DQuat::from_rotation_y(-self.yaw),
+        }
+    }
+}
+
+/// A [`BodyFrame`] with its rotations precomputed ([`BodyFrame::transform`]); the same
+/// results as the frame's own methods.
+#[derive(Debug, Clone, Copy)]
+pub struct BodyTransform {
+    origin: DVec3,
+    to_world: DQuat,
+    to_local: DQuat,
+}
+
+impl BodyTransform {
+    /// World point -> body-local point.
+    pub fn to_local(&self, world: DVec3) -> DVec3 {
+        self.to_local * (world - self.origin)
+    }
+
+    /// Body-local point -> world point.
+    pub fn to_world(&self, local: DVec3) -> DVec3 {
+        self.to_world * local + self.origin
+    }
 }
 
 #[cfg(test)]

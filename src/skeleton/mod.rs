@@ -13,7 +13,7 @@ mod joint_map;
 mod kinect;
 mod nite;
 
-pub use body_local::BodyFrame;
+pub use body_local::{BodyFrame, BodyTransform};
 pub use frame::{Body, CaptureStamp, Clip, Frame, Joint, StyleTag, TrackingState};
 pub use joint_map::{JointMap, JointMapError};
 pub use kinect::{KINECT_JOINT_COUNT, KinectJoint};

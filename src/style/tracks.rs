@@ -191,7 +191,8 @@ impl LocalTracks {
                 });
             };
             source_frames.push((f.time_us, frame));
-            local.extend(body.joints.iter().map(|j| frame.to_local(j.position)));
+            let t = frame.transform();
+            local.extend(body.joints.iter().map(|j| t.to_local(j.position)));
         }
         let rate = match rate_hz {
             Some(r) => r,

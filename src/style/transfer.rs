@@ -363,7 +363,7 @@ pub fn stylize_clip(
         let body = stylize_body(clip, t, model, options, &mut report.warnings)?;
         // Bring the grid displacement back to every source frame.
         for (s, &(fi, bi)) in t.source.iter().enumerate() {
-            let frame = t.source_frames[s].1;
+            let frame = t.source_frames[s].1.transform();
             let input = &clip.frames[fi].bodies[bi].joints;
             let output = &mut out.frames[fi].bodies[bi].joints;
             for (j, (o, i)) in output.iter_mut().zip(input).enumerate() {

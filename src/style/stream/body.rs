@@ -311,10 +311,11 @@ impl BodySlot {
         }
         self.last_frame = Some(frame);
         self.held = 0;
+        let t = frame.transform();
         for &j in &layout.order {
             let input = body.joints[j];
             let local = if input.is_reliable() {
-                let p = frame.to_local(input.position);
+                let p = t.to_local(input.position);
                 self.last_good[j] = p;
                 self.has_good[j] = true;
                 p
@@ -324,7 +325,7 @@ impl BodySlot {
                     // Never seen reliably: start from its own first finite position, or
                     // its parent's, and hold that.
                     self.last_good[j] = if input.position.is_finite() {
-                        frame.to_local(input.position)
+                        t.to_local(input.position)
                     } else {
                         match layout.skeleton.joints()[j].parent {
                             Some(p) => self.cur_local[p],
@@ -338,7 +339,7 @@ impl BodySlot {
             self.cur_local[j] = local;
             let mut out = input;
             if !input.is_reliable() {
-                out.position = frame.to_world(local);
+                out.position = t.to_world(local);
                 if !input.position.is_finite() {
                     out.state = TrackingState::NotTracked;
                     out.confidence = 0.0;
@@ -456,10 +457,11 @@ impl BodySlot {
             origin: pf.origin.lerp(frame.origin, w),
             yaw: pf.yaw + w * dyaw,
         };
+        let t = f.transform();
         for i in 0..j {
             let local = self.rec_local[prev * j + i].lerp(self.cur_local[i], w);
             let mut jt = self.rec_joints[prev * j + i];
-            jt.position = f.to_world(local);
+            jt.position = t.to_world(local);
             self.rec_local[next * j + i] = local;
             self.rec_joints[next * j + i] = jt;
         }
@@ -548,7 +550,7 @@ impl BodySlot {
             }
             _ => false,
         };
-        let frame = self.rec_frame[r];
+        let frame = self.rec_frame[r].transform();
         let fade = self.fade_in(layout.n);
         for i in 0..j {
             let mut jt = self.rec_joints[r * j + i];
