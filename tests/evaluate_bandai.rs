@@ -1,8 +1,13 @@
-//! The README's claim, on the shared Bandai Namco data (../shared/data; skipped when absent,
-//! a failure under CI=true): stylizing each neutral clip with a model learned without its
-//! action (leave one action out) moves the kinematic cues toward that action's real
-//! styled clip on most cues, and the default mode beats the thesis mode, for angry, happy
-//! and sad. The whole evaluation (27 held-out clips, two modes) takes about a second.
+//! The README's claims, on the shared Bandai Namco data (../shared/data; skipped when
+//! absent, a failure under CI=true), every model learned without the action it is tested
+//! on (leave one action out):
+//! - recognition: engine v2's output comes out nearest to the real clip of its own style
+//!   more often, and at a better mean rank, than the positional and thesis modes', over
+//!   all 14 styles (126 cases) and over angry, happy and sad (27);
+//! - toward/away: the positional mode moves most cues toward the real style and beats the
+//!   thesis mode, for angry, happy and sad.
+//!
+//! The whole evaluation takes a few seconds.
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -22,7 +27,7 @@ fn pairs() -> String {
 }
 
 #[test]
-fn default_beats_thesis_and_most_cues_move_toward_the_real_style() {
+fn v2_is_recognised_best_and_positions_beat_thesis() {
     let Some(data) = moodcast::testdata::shared_data() else {
         return;
     };
@@ -34,8 +39,52 @@ fn default_beats_thesis_and_most_cues_move_toward_the_real_style() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let n = |r: &serde_json::Value, k: &str| r[k].as_f64().unwrap();
+    // Recognition.
+    let recognition = &v["recognition"];
+    assert_eq!(recognition["labels"].as_array().unwrap().len(), 15);
+    assert_eq!(recognition["actions"].as_array().unwrap().len(), 9);
+    let rec = |mode: &str, styles: &str| {
+        recognition["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["mode"] == mode && r["styles"] == styles)
+            .unwrap_or_else(|| panic!("no recognition row {mode} {styles}"))
+            .clone()
+    };
+    for styles in ["all", "emotions"] {
+        let v2 = rec("v2", styles);
+        assert_eq!(n(&v2, "cases"), if styles == "all" { 126.0 } else { 27.0 });
+        for other in ["positions", "thesis", "none"] {
+            let o = rec(other, styles);
+            assert!(
+                n(&v2, "recognised") > n(&o, "recognised"),
+                "{styles}: v2 {v2} vs {other} {o}"
+            );
+            assert!(
+                n(&v2, "mean_rank") < n(&o, "mean_rank"),
+                "{styles}: v2 {v2} vs {other} {o}"
+            );
+        }
+    }
+    // The unchanged input is never its style's nearest clip: the neutral one is.
+    assert_eq!(n(&rec("none", "all"), "recognised"), 0.0);
+    // Every v2 case names the actions it used, never the held-out one.
+    for case in recognition["cases"].as_array().unwrap() {
+        if case["mode"] == "v2" {
+            let used = case["used"].as_str().unwrap();
+            let action = case["action"].as_str().unwrap();
+            assert!(
+                !used.is_empty() && !used.split(", ").any(|a| a == action),
+                "{case}"
+            );
+        }
+    }
+    // Toward/away.
+    let t = &v["toward_away"];
     let row = |style: &str, mode: &str| {
-        v["summary"]
+        t["summary"]
             .as_array()
             .unwrap()
             .iter()
@@ -43,28 +92,27 @@ fn default_beats_thesis_and_most_cues_move_toward_the_real_style() {
             .unwrap_or_else(|| panic!("no row {style} {mode}"))
             .clone()
     };
-    let n = |r: &serde_json::Value, k: &str| r[k].as_f64().unwrap();
     for style in ["angry", "happy", "sad", "all"] {
-        let (thesis, default) = (row(style, "thesis"), row(style, "default"));
+        let (thesis, positions) = (row(style, "thesis"), row(style, "positions"));
         // Nine held-out actions per style (27 in all), every cue compared somewhere.
         let cases = if style == "all" { 27.0 } else { 9.0 };
-        assert_eq!(n(&default, "cases"), cases, "{default}");
-        assert!(n(&default, "cues") >= 8.0 * cases, "{default}");
+        assert_eq!(n(&positions, "cases"), cases, "{positions}");
+        assert!(n(&positions, "cues") >= 8.0 * cases, "{positions}");
         assert!(
-            n(&default, "toward") > n(&default, "away"),
-            "{style}: most cues the default mode moves must move toward the real style: {default}"
+            n(&positions, "toward") > n(&positions, "away"),
+            "{style}: most cues the positional mode moves must move toward the real style: {positions}"
         );
         assert!(
-            n(&default, "toward") > n(&thesis, "toward"),
-            "{style}: default {default} vs thesis {thesis}"
+            n(&positions, "toward") > n(&thesis, "toward"),
+            "{style}: positions {positions} vs thesis {thesis}"
         );
         assert!(
-            n(&default, "mean_progress") > n(&thesis, "mean_progress"),
-            "{style}: default {default} vs thesis {thesis}"
+            n(&positions, "mean_progress") > n(&thesis, "mean_progress"),
+            "{style}: positions {positions} vs thesis {thesis}"
         );
     }
     // Every case names the held-out action and a model that never saw it.
-    for case in v["cases"].as_array().unwrap() {
+    for case in t["cases"].as_array().unwrap() {
         let action = case["action"].as_str().unwrap();
         let learned: Vec<&str> = case["learned_from"]
             .as_array()
@@ -75,8 +123,16 @@ fn default_beats_thesis_and_most_cues_move_toward_the_real_style() {
         assert!(!learned.contains(&action), "{case}");
         assert_eq!(learned.len(), 8, "{case}");
     }
-    // The table names every style and mode.
-    let table = moodcast(&["evaluate", "--pairs", &pairs(), "--data", &data, "--cues"]);
+    // The tables name every style and mode.
+    let table = moodcast(&[
+        "evaluate",
+        "--pairs",
+        &pairs(),
+        "--data",
+        &data,
+        "--cues",
+        "--confusion",
+    ]);
     let text = String::from_utf8_lossy(&table.stdout);
     assert!(table.status.success());
     for word in [
@@ -85,9 +141,13 @@ fn default_beats_thesis_and_most_cues_move_toward_the_real_style() {
         "sad",
         "all",
         "thesis",
-        "default",
+        "positions",
+        "v2",
         "toward",
         "walking speed",
+        "recognition",
+        "confusion, mode v2",
+        "mean rank",
     ] {
         assert!(text.contains(word), "{word}: {text}");
     }
@@ -133,6 +193,19 @@ fn bad_requests_are_clear_errors() {
     assert!(e.contains("/nonexistent"), "{e}");
     let e = err(&["evaluate", "--pairs", "/nonexistent/pairs.toml"]);
     assert!(e.contains("/nonexistent/pairs.toml"), "{e}");
+    let e = err(&[
+        "evaluate",
+        "--pairs",
+        &pairs(),
+        "--data",
+        &data,
+        "--mode",
+        "default",
+    ]);
+    assert!(
+        e.contains("'default'") && e.contains("positions") && e.contains("v2"),
+        "{e}"
+    );
     // A reduced run: one held-out action, one mode.
     let out = moodcast(&[
         "evaluate",
@@ -145,7 +218,8 @@ fn bad_requests_are_clear_errors() {
         "--action",
         "walk-left",
         "--mode",
-        "default",
+        "positions",
+        "--no-recognition",
     ]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(

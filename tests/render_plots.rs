@@ -193,6 +193,7 @@ fn model() -> StyleModel {
         frequencies_hz: freqs,
         body_size_m: 1.0,
         classes,
+        rotations: Default::default(),
         provenance: Provenance::default(),
     }
 }

@@ -235,7 +235,19 @@ fn stylize_preview_renders_input_and_output() {
     );
     let (w, _, frames) = gif_shape(&preview);
     assert_eq!(w, 640);
-    assert_eq!(frames, 138, "every frame of the 138-frame clip");
+    // A sad bow is slower: the preview plays until the longer (styled) clip ends.
+    let styled = moodcast::formats::read_clip(
+        &dir.path().join("bow-sad.mcr"),
+        &moodcast::formats::ReadOptions::default(),
+    )
+    .unwrap()
+    .0;
+    assert!(styled.frames.len() > 138, "{}", styled.frames.len());
+    assert_eq!(
+        frames,
+        styled.frames.len(),
+        "every frame of the longer clip"
+    );
     let bad = moodcast()
         .args([
             "stylize",

@@ -36,8 +36,52 @@ fn stylize_bvh_kinect_csv_and_recordings_into_mcr_and_csv() {
     let walk = fixture("bandai-namco/dataset-1_walk-left_normal_001.bvh");
     let input = read(&walk);
     // BVH in, .mcr out: same skeleton, joint names, frames and times; joints moved.
+    // Engine v2 (the default): the actions it used are named; an angry walk is quicker
+    // (fewer frames at the same rate) unless --keep-timing.
+    let v2 = dir.path().join("walk-angry-v2.mcr");
+    let o = run(&[&"stylize", &walk, &"--emotion", &"angry", &"--out", &v2]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("like walk-left") && e.contains("tempo x1.1"),
+        "{e}"
+    );
+    let quick = read(&v2);
+    assert!(
+        quick.frames.len() < input.frames.len() * 95 / 100,
+        "{} frames from {}",
+        quick.frames.len(),
+        input.frames.len()
+    );
+    let kept = dir.path().join("walk-angry-kept.mcr");
+    let o = run(&[
+        &"stylize",
+        &walk,
+        &"--emotion",
+        &"angry",
+        &"--keep-timing",
+        &"--out",
+        &kept,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("tempo x1.000"), "{}", stderr(&o));
+    let kept = read(&kept);
+    assert_eq!(kept.frames.len(), input.frames.len());
+    for (a, b) in input.frames.iter().zip(&kept.frames) {
+        assert_eq!(a.time_us, b.time_us);
+    }
+    // The positional transfer (the default before engine v2).
     let mcr = dir.path().join("walk-angry.mcr");
-    let o = run(&[&"stylize", &walk, &"--emotion", &"angry", &"--out", &mcr]);
+    let o = run(&[
+        &"stylize",
+        &walk,
+        &"--emotion",
+        &"angry",
+        &"--mode",
+        &"positions",
+        &"--out",
+        &mcr,
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("class whole-body"), "{}", stderr(&o));
     let out = read(&mcr);
@@ -82,10 +126,29 @@ fn stylize_bvh_kinect_csv_and_recordings_into_mcr_and_csv() {
     // Kinect v2 CSV in: an upper-body gesture, styled with the upper-body pairs.
     let wave = fixture("kinect-v2/Ges01_wavehand.csv");
     let sad = dir.path().join("wave-sad.mcr");
-    let o = run(&[&"stylize", &wave, &"--emotion", &"sad", &"--out", &sad]);
+    let o = run(&[
+        &"stylize",
+        &wave,
+        &"--emotion",
+        &"sad",
+        &"--mode",
+        &"positions",
+        &"--out",
+        &sad,
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("class upper-body"), "{}", stderr(&o));
     assert_eq!(read(&sad).frames.len(), read(&wave).frames.len());
+    // ... and with engine v2, like the waving and pointing actions (not a walk).
+    let o = run(&[&"stylize", &wave, &"--emotion", &"sad", &"--out", &sad]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        ["bye", "byebye", "guide"]
+            .iter()
+            .any(|a| e.contains(&format!("like {a}"))),
+        "{e}"
+    );
     // Intensity 0 writes the input's positions unchanged.
     let same = dir.path().join("same.mcr");
     let o = run(&[
@@ -179,12 +242,28 @@ fn stylize_refuses_bad_input_with_clear_messages() {
         &one_path,
         &"--emotion",
         &"angry",
+        &"--mode",
+        &"positions",
         &"--out",
         &out,
     ]);
     let e = stderr(&o);
     assert!(
         !o.status.success() && e.contains("1 frame(s)") && e.contains("at least 2"),
+        "{e}"
+    );
+    // Engine v2 stylizes it (the posture), with a warning that says why it is rough.
+    let o = run(&[
+        &"stylize",
+        &one_path,
+        &"--emotion",
+        &"angry",
+        &"--out",
+        &out,
+    ]);
+    let e = stderr(&o);
+    assert!(
+        o.status.success() && e.contains("1 frames, fewer than the style's 60-frame"),
         "{e}"
     );
     // A Kinect CSV with a non-finite coordinate.

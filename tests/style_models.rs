@@ -59,7 +59,8 @@ fn every_shipped_style_is_embedded_credited_and_small() {
         let size = std::fs::metadata(repo().join(format!("config/styles/{name}.json")))
             .unwrap()
             .len();
-        assert!(size < 300_000, "{name}.json is {size} bytes");
+        // About 155 KB of positional spectra and 255 KB of engine v2 descriptors (18 clips).
+        assert!(size < 450_000, "{name}.json is {size} bytes");
         // The files on disk are the embedded ones.
         let disk = StyleModel::load(&repo().join(format!("config/styles/{name}.json"))).unwrap();
         assert_eq!(disk, m);
@@ -115,5 +116,59 @@ fn regenerating_the_shipped_models_reproduces_them_byte_for_byte() {
     assert_eq!(
         StyleModel::builtin("sad").unwrap().provenance.command,
         command
+    );
+}
+
+#[test]
+fn shipped_models_are_engine_v2_and_old_versions_are_refused_with_the_way_out() {
+    for name in STYLES {
+        let m = StyleModel::builtin(name).unwrap();
+        let actions: Vec<&str> = m
+            .rotations
+            .actions
+            .iter()
+            .map(|a| a.action.as_str())
+            .collect();
+        assert_eq!(actions.len(), 9, "{name}: {actions:?}");
+        for a in &m.rotations.actions {
+            assert_eq!(a.styled.len(), 1, "{name} {}", a.action);
+            assert!(a.neutral.clip.contains("_normal_"), "{}", a.neutral.clip);
+            assert!(a.styled[0].clip.contains(&format!("_{name}_")));
+            assert!(a.neutral.spectra.contains_key("ElbowLeft"));
+            assert!(a.neutral.posture.contains_key("SpineBase"));
+        }
+    }
+    // A version-1 file (what moodcast wrote before engine v2): refused, naming the
+    // version and the command that regenerates it.
+    let text = std::fs::read_to_string(repo().join("config/styles/angry.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["version"] = 1.into();
+    v.as_object_mut().unwrap().remove("rotations");
+    let e = StyleModel::from_json(&v.to_string(), "old-angry.json")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("old-angry.json")
+            && e.contains("version 1")
+            && e.contains("moodcast learn --pairs config/styles/bandai-pairs.toml"),
+        "{e}"
+    );
+    // Through the command line too.
+    let dir = tempfile::tempdir().unwrap();
+    let old = dir.path().join("old.json");
+    std::fs::write(&old, v.to_string()).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_moodcast"))
+        .args(["stylize"])
+        .arg(repo().join("fixtures/bandai-namco/dataset-1_walk-left_normal_001.bvh"))
+        .arg("--emotion")
+        .arg(&old)
+        .arg("--out")
+        .arg(dir.path().join("o.mcr"))
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && e.contains("version 1") && e.contains("Regenerate"),
+        "{e}"
     );
 }

@@ -68,6 +68,7 @@ fn model(
                 joints,
             }),
         ],
+        rotations: Default::default(),
         provenance: Provenance::default(),
     }
 }
@@ -147,7 +148,7 @@ fn a_sinusoid_raised_by_delta_comes_out_raised_by_delta_with_its_phase() {
         |k| if k == k0 { delta } else { 0.0 },
         0.0,
     );
-    for mode in [TransferMode::Default, TransferMode::Thesis] {
+    for mode in [TransferMode::Positions, TransferMode::Thesis] {
         let (out, report) = stylize_clip(&clip, &m, &options(mode, 1.0)).unwrap();
         // x carries the delta; y and z are in the model with zero deltas.
         assert_eq!(report.bodies[0].styled_channels, 3);
@@ -178,7 +179,7 @@ fn a_sinusoid_raised_by_delta_comes_out_raised_by_delta_with_its_phase() {
         }
     }
     // Intensity scales the change: α = 2 adds 2δ.
-    let (out, _) = stylize_clip(&clip, &m, &options(TransferMode::Default, 2.0)).unwrap();
+    let (out, _) = stylize_clip(&clip, &m, &options(TransferMode::Positions, 2.0)).unwrap();
     let (r1, _) = spectrum(&hand_x(&out));
     assert!((r1[k0] - (amp + 2.0 * delta)).abs() < 1e-9);
 }
@@ -198,7 +199,7 @@ fn the_output_is_the_real_inverse_of_a_hermitian_spectrum() {
         |k| 0.003 * k as f64,
         0.01,
     );
-    let (out, _) = stylize_clip(&clip, &m, &options(TransferMode::Default, 1.0)).unwrap();
+    let (out, _) = stylize_clip(&clip, &m, &options(TransferMode::Positions, 1.0)).unwrap();
     let y = hand_x(&out);
     let plan = FftPlan::new(n).unwrap();
     let mut half = plan.make_spectrum();
@@ -251,7 +252,8 @@ fn clips_of_any_length_and_rate_transfer() {
     ] {
         let f0 = 1.5;
         let clip = free_hand_clip(&times, |t| 0.1 * (2.0 * PI * f0 * t).sin());
-        let (out, report) = stylize_clip(&clip, &m, &options(TransferMode::Default, 1.0)).unwrap();
+        let (out, report) =
+            stylize_clip(&clip, &m, &options(TransferMode::Positions, 1.0)).unwrap();
         assert_eq!(out.frames.len(), clip.frames.len());
         let b = &report.bodies[0];
         let y = hand_x(&out);
@@ -273,7 +275,7 @@ fn intensity_zero_returns_the_input_exactly() {
     let clip = free_hand_clip(&uniform(90, 30.0), |t| 0.1 * (2.0 * PI * 2.0 * t).sin());
     let m = model(60, 30.0, &[(KinectJoint::HandLeft, Axis::X)], |_| 0.05, 0.1);
     for mode in [
-        TransferMode::Default,
+        TransferMode::Positions,
         TransferMode::Thesis,
         TransferMode::Ratio,
     ] {
@@ -362,7 +364,7 @@ fn bone_lengths_after_transfer_equal_the_inputs() {
         .collect();
     let m = model(60, 30.0, &every, |k| 0.02 / (1.0 + k as f64), -0.03);
     for mode in [
-        TransferMode::Default,
+        TransferMode::Positions,
         TransferMode::Thesis,
         TransferMode::Ratio,
     ] {

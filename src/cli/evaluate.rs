@@ -5,19 +5,32 @@ use crate::config::Config;
 use crate::style::classes::BodyClass;
 use crate::style::evaluate::{EvaluateOptions, evaluate};
 use crate::style::learn::{LearnOptions, PairsFile};
+use crate::style::recognition::{RecognitionOptions, recognize};
+use crate::style::rotations::transfer::{DEFAULT_PAIRS_K, V2Options};
 use crate::style::transfer::{TransferMode, TransferOptions};
 use anyhow::Context;
 use std::path::PathBuf;
 
 /// Measure styles on actions left out of learning (leave one action out).
 ///
-/// For each style and each of its pairs in the pairs file, learns the style from the pairs
-/// of every other action (leave one action out), stylizes the held-out neutral clip in
-/// each mode, and counts on how many kinematic cues (`moodcast features`) the output moved
-/// toward the action's real styled clip (|out − styled| < |in − styled|), with the mean and
-/// median progress 1 − |out − styled| / |in − styled|.
+/// Two measures, each with models that never saw the action they are tested on:
 ///
-/// Example: moodcast evaluate --pairs config/styles/bandai-pairs.toml --data ../shared/data/bandai-namco-dataset-1
+/// Toward/away (for --style, default angry, happy, sad): for each pair, learns the style
+/// from the pairs of every other action, stylizes the held-out neutral clip in each mode,
+/// and counts on how many kinematic cues (`moodcast features`) the output moved toward the
+/// action's real styled clip (|out − styled| < |in − styled|), with the mean and median
+/// progress 1 − |out − styled| / |in − styled|.
+///
+/// Recognition (every style of the pairs file, on every action recorded in all of them):
+/// ranks the action's real clips (each style's and the neutral one) by the distance of
+/// their cues to the output's, each cue over its standard deviation across those clips.
+/// Recognised = the style's own clip comes out nearest (rank 1). Reports accuracy, mean
+/// rank and, with --confusion, the confusion matrices; `moodcast plot confusion` draws
+/// one from --json output.
+///
+/// Examples:
+///   moodcast evaluate --pairs config/styles/bandai-pairs.toml --data ../shared/data/bandai-namco-dataset-1
+///   moodcast evaluate --data ../shared/data/bandai-namco-dataset-1 --confusion --json > eval.json
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The pairs list (TOML), as for `moodcast learn`.
@@ -33,9 +46,21 @@ pub struct Args {
     /// Styles to evaluate (repeatable; default: angry, happy, sad).
     #[arg(long, value_name = "NAME")]
     pub style: Vec<String>,
-    /// Modes to compare (repeatable; default: thesis and default).
+    /// Modes to compare (repeatable; default: v2, positions and thesis).
     #[arg(long, value_name = "MODE")]
     pub mode: Vec<TransferMode>,
+    /// v2: how many of the style's training actions most like the input to use.
+    #[arg(long, value_name = "K", default_value_t = DEFAULT_PAIRS_K)]
+    pub pairs_k: usize,
+    /// v2: keep the input's timing and travel (no tempo change).
+    #[arg(long)]
+    pub keep_timing: bool,
+    /// Skip the recognition measure (only the toward/away table).
+    #[arg(long)]
+    pub no_recognition: bool,
+    /// Also print the recognition confusion matrix of every mode.
+    #[arg(long)]
+    pub confusion: bool,
     /// Hold out only these actions (repeatable; default: every action of each style).
     #[arg(long, value_name = "ACTION")]
     pub action: Vec<String>,
@@ -71,44 +96,94 @@ pub fn run(args: Args, _config: &Config) -> anyhow::Result<()> {
             .unwrap_or_else(|| PathBuf::from(".")),
     };
     let defaults = EvaluateOptions::default();
+    let modes = if args.mode.is_empty() {
+        vec![
+            TransferMode::V2,
+            TransferMode::Positions,
+            TransferMode::Thesis,
+        ]
+    } else {
+        args.mode.clone()
+    };
+    let transfer = TransferOptions {
+        intensity: args.intensity,
+        class: args.class,
+        body_scale: super::stylize::body_scale(args.no_body_scale),
+        ..TransferOptions::default()
+    };
+    let v2 = V2Options {
+        intensity: args.intensity,
+        pairs_k: args.pairs_k,
+        keep_timing: args.keep_timing,
+        ..V2Options::default()
+    };
+    let learn = LearnOptions {
+        window_s: args.window_s,
+        ..LearnOptions::default()
+    };
     let options = EvaluateOptions {
         styles: if args.style.is_empty() {
             defaults.styles
         } else {
             args.style.clone()
         },
-        modes: if args.mode.is_empty() {
-            defaults.modes
-        } else {
-            args.mode.clone()
-        },
+        modes: modes.clone(),
         actions: args.action.clone(),
-        learn: LearnOptions {
-            window_s: args.window_s,
-            ..LearnOptions::default()
-        },
-        transfer: TransferOptions {
-            intensity: args.intensity,
-            class: args.class,
-            body_scale: super::stylize::body_scale(args.no_body_scale),
-            ..TransferOptions::default()
-        },
+        learn: learn.clone(),
+        transfer: transfer.clone(),
+        v2: v2.clone(),
     };
-    let evaluation = evaluate(&pairs, &data, &options).with_context(|| {
+    let context = || {
         format!(
             "evaluating {} with clips under {}",
             args.pairs.display(),
             data.display()
         )
-    })?;
+    };
+    let evaluation = evaluate(&pairs, &data, &options).with_context(context)?;
+    let recognition = if args.no_recognition {
+        None
+    } else {
+        let options = RecognitionOptions {
+            modes,
+            learn,
+            transfer,
+            v2,
+            ..RecognitionOptions::default()
+        };
+        let bar = super::progress::bar("recognition");
+        let r = recognize(&pairs, &data, &options, &mut |done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        })
+        .with_context(context)?;
+        bar.finish_and_clear();
+        Some(r)
+    };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&evaluation)?);
+        let json = serde_json::json!({
+            "toward_away": evaluation,
+            "recognition": recognition,
+        });
+        println!("{}", serde_json::to_string_pretty(&json)?);
         return Ok(());
     }
     print!("{}", evaluation.table());
     if args.cues {
         println!();
         print!("{}", evaluation.cue_table());
+    }
+    if let Some(r) = &recognition {
+        println!();
+        print!("{}", r.table());
+        if args.confusion {
+            for mode in r.confusion.keys() {
+                if let Some(t) = r.confusion_table(mode) {
+                    println!();
+                    print!("{t}");
+                }
+            }
+        }
     }
     Ok(())
 }

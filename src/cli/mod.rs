@@ -15,6 +15,7 @@ pub mod features;
 pub mod inspect;
 pub mod learn;
 pub mod plot;
+pub mod progress;
 pub mod record;
 pub mod render;
 pub mod stream;

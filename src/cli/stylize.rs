@@ -4,18 +4,27 @@
 use super::features::ReadArgs;
 use crate::config::Config;
 use crate::formats::{FileKind, write_clip};
+use crate::skeleton::Clip;
 use crate::style::classes::BodyClass;
 use crate::style::model::StyleModel;
+use crate::style::rotations;
+use crate::style::rotations::transfer::{DEFAULT_PAIRS_K, V2Body, V2Options};
 use crate::style::transfer::{BodyScale, TransferMode, TransferOptions, stylize_clip};
 use anyhow::Context;
 use std::path::PathBuf;
 
 /// The long help: what the transfer does and which styles ship.
 const LONG_HELP: &str = "\
-Every joint's body-local motion is changed in the frequency domain by the style's amplitude \
-differences (learned from pairs of real clips), the pelvis height included; the walking path and \
-heading are kept, and bone lengths are restored from the input. The input's body-part class \
-(upper-body, lower-body, whole-body) picks the style's matching pairs (--class overrides). \
+Engine v2 (the default mode): each joint's rotation, relative to its parent and with the heading \
+removed from the pelvis, is split into a mean posture and the deviations from it. The style's \
+training actions are compared with the input (spectra and posture of their neutral clips) and \
+the --pairs-k nearest are used: their log amplitude gains, read at frequencies scaled by each \
+clip's stride rate, change the deviations' spectra (phase kept), their posture changes turn the \
+mean posture, their cadence and speed ratios change the tempo and the travel (--keep-timing \
+keeps the input's), and the feet stay planted where the input's were. Forward kinematics uses \
+the input's own bones, heading and path. --mode positions is the positional transfer that was \
+the default before (amplitude differences of joint positions in the body-local frame), --mode \
+thesis is Deb 2017's Algorithm 1 exactly, --mode ratio multiplies positional amplitudes.
 Reads .bvh (with a joint map onto Kinect v2), .csv (Kinect v2) and .mcr; writes .mcr or .csv in \
 the input's own skeleton and joint names, or .bvh (moodcast's CMU-named rig in centimetres, \
 rotations retargeted from the stylized positions; Blender imports it at scale 0.01).
@@ -27,6 +36,8 @@ other styles can be learned from your own clips with `moodcast learn`.
 
 Example:
   moodcast stylize walk.bvh --emotion angry --intensity 1.2 --out walk-angry.mcr
+  moodcast stylize walk.bvh --emotion sad --keep-timing --pairs-k 3 --out walk-sad.bvh
+  moodcast stylize walk.bvh --emotion happy --mode positions --out walk-happy-positions.mcr
   moodcast stylize fixtures/kinect-v2/Ges01_wavehand.csv --emotion sad --out wave-sad.bvh";
 
 /// Add an emotion (or any learned style) to a recorded clip.
@@ -43,12 +54,20 @@ pub struct Args {
     /// config's style.intensity).
     #[arg(long, short = 'i', value_name = "ALPHA")]
     pub intensity: Option<f64>,
-    /// default (clamped, signed posture offset, body-size scaled), thesis (Deb 2017 as
-    /// published) or ratio (multiplicative) (default: the config's style.mode).
+    /// v2 (joint rotations, pairs like the input; the default), positions (the former
+    /// default: clamped positional amplitudes), thesis (Deb 2017 as published) or ratio
+    /// (multiplicative on positions) (default: the config's style.mode).
     #[arg(long, value_name = "MODE")]
     pub mode: Option<TransferMode>,
-    /// Use the style's pairs of this body-part class (upper-body, lower-body,
-    /// whole-body) instead of the class detected on the input.
+    /// v2: how many of the style's training actions most like the input to use.
+    #[arg(long, value_name = "K", default_value_t = DEFAULT_PAIRS_K)]
+    pub pairs_k: usize,
+    /// v2: keep the input's timing and travel (no tempo change; the output has the
+    /// input's frames).
+    #[arg(long)]
+    pub keep_timing: bool,
+    /// positions, thesis, ratio: use the style's pairs of this body-part class
+    /// (upper-body, lower-body, whole-body) instead of the class detected on the input.
     #[arg(long, value_name = "CLASS")]
     pub class: Option<BodyClass>,
     /// Do not scale the style by the performer's body size.
@@ -103,17 +122,11 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
         return Ok(());
     }
     let model = StyleModel::resolve(&emotion).context("--emotion")?;
-    let options = TransferOptions {
-        mode,
-        intensity,
-        class: args.class,
-        body_scale: body_scale(args.no_body_scale),
-        ..TransferOptions::default()
+    let out = if mode == TransferMode::V2 {
+        stylize_v2(&args, &clip, &model, intensity)?
+    } else {
+        stylize_positions(&args, &clip, &model, mode, intensity)?
     };
-    let (out, report) = stylize_clip(&clip, &model, &options)?;
-    for w in &report.warnings {
-        eprintln!("warning: {w}");
-    }
     write_clip(&args.out, &out)?;
     if let Some(p) = &args.preview {
         let r = crate::render::write_input_output_preview(&clip, &out, p, None)?;
@@ -121,6 +134,77 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
             "preview: {} ({}x{}, {} frames at {:.1} fps)",
             r.path, r.width, r.height, r.frames, r.fps
         );
+    }
+    println!(
+        "{} -> {} ({}, intensity {intensity}, mode {mode})",
+        args.input.display(),
+        args.out.display(),
+        model.name
+    );
+    Ok(())
+}
+
+/// Engine v2, with what it chose and changed on stderr.
+fn stylize_v2(
+    args: &Args,
+    clip: &Clip,
+    model: &StyleModel,
+    intensity: f64,
+) -> anyhow::Result<Clip> {
+    let options = V2Options {
+        intensity,
+        pairs_k: args.pairs_k,
+        keep_timing: args.keep_timing,
+        ..V2Options::default()
+    };
+    let (out, bodies, warnings) = rotations::transfer::stylize_clip(clip, model, &options)?;
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
+    for b in &bodies {
+        eprintln!("body {}: {}", b.body_id, describe_v2_body(b));
+    }
+    Ok(out)
+}
+
+/// One line on what engine v2 did to a body (shared with `inspect`).
+pub(crate) fn describe_v2_body(b: &V2Body) -> String {
+    let chosen = b.chosen_actions().join(", ");
+    let cadence = b
+        .cadence_hz
+        .map(|c| format!("{c:.2} Hz"))
+        .unwrap_or_else(|| "none".into());
+    format!(
+        "like {chosen} (of {} candidate actions); stride {cadence}; tempo x{:.3}, travel x{:.3}, {} -> {} frames; {} segments posture, {} channels dynamics; {} foot contacts held",
+        b.ranking.len(),
+        b.tempo,
+        b.travel_scale,
+        b.frames,
+        b.output_frames,
+        b.posture_segments,
+        b.dynamic_channels,
+        b.contacts
+    )
+}
+
+/// The positional modes (positions, thesis, ratio).
+fn stylize_positions(
+    args: &Args,
+    clip: &Clip,
+    model: &StyleModel,
+    mode: TransferMode,
+    intensity: f64,
+) -> anyhow::Result<Clip> {
+    let options = TransferOptions {
+        mode,
+        intensity,
+        class: args.class,
+        body_scale: body_scale(args.no_body_scale),
+        ..TransferOptions::default()
+    };
+    let (out, report) = stylize_clip(clip, model, &options)?;
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
     }
     for b in &report.bodies {
         let detected = b
@@ -132,11 +216,5 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
             b.body_id, b.frames, b.rate_hz, b.class, b.scale, b.styled_channels
         );
     }
-    println!(
-        "{} -> {} ({}, intensity {intensity}, mode {mode})",
-        args.input.display(),
-        args.out.display(),
-        model.name
-    );
-    Ok(())
+    Ok(out)
 }

@@ -21,7 +21,9 @@ use super::features::{Cue, FeatureError, Features, compute};
 use super::learn::{
     ClipAnalyses, LearnError, LearnOptions, PairEntry, PairsFile, model_from_pairs,
 };
-use super::transfer::{TransferError, TransferMode, TransferOptions, stylize_clip};
+use super::rotations::transfer::V2Options;
+use super::stylize::{StylizeError, stylize};
+use super::transfer::{TransferMode, TransferOptions};
 use crate::formats::{FormatError, ReadOptions, read_clip};
 use crate::skeleton::{Clip, JointMap, JointMapError};
 use serde::Serialize;
@@ -42,16 +44,23 @@ pub struct EvaluateOptions {
     pub learn: LearnOptions,
     /// How clips are stylized (the mode is set per run from [`EvaluateOptions::modes`]).
     pub transfer: TransferOptions,
+    /// How engine v2 stylizes (its intensity is `transfer.intensity`).
+    pub v2: V2Options,
 }
 
 impl Default for EvaluateOptions {
     fn default() -> EvaluateOptions {
         EvaluateOptions {
             styles: vec!["angry".into(), "happy".into(), "sad".into()],
-            modes: vec![TransferMode::Thesis, TransferMode::Default],
+            modes: vec![
+                TransferMode::Thesis,
+                TransferMode::Positions,
+                TransferMode::V2,
+            ],
             actions: Vec::new(),
             learn: LearnOptions::default(),
             transfer: TransferOptions::default(),
+            v2: V2Options::default(),
         }
     }
 }
@@ -84,7 +93,7 @@ pub enum EvaluateError {
     #[error(transparent)]
     Learn(#[from] LearnError),
     #[error(transparent)]
-    Transfer(#[from] TransferError),
+    Transfer(#[from] StylizeError),
     #[error(transparent)]
     Features(#[from] FeatureError),
     #[error(transparent)]
@@ -136,7 +145,8 @@ pub struct Case {
     pub styled: String,
     /// The actions the model was learned from.
     pub learned_from: Vec<String>,
-    /// The body-part class whose pairs the transfer used.
+    /// What the transfer used: the body-part class of the positional modes, the chosen
+    /// actions of engine v2.
     pub class: String,
     /// The cues compared.
     pub cues: Vec<CueOutcome>,
@@ -430,13 +440,9 @@ pub fn evaluate(
                 let (input, f_in) = load(&entry.neutral).map_err(wrap)?;
                 let (_, f_styled) = load(&entry.styled).map_err(wrap)?;
                 for &mode in &options.modes {
-                    let transfer = TransferOptions {
-                        mode,
-                        ..options.transfer.clone()
-                    };
-                    let (out, report) =
-                        stylize_clip(&input, &model, &transfer).map_err(|e| wrap(e.into()))?;
-                    let f_out = compute(&out).map_err(|e| wrap(e.into()))?;
+                    let out = stylize(&input, &model, mode, &options.transfer, &options.v2)
+                        .map_err(|e| wrap(e.into()))?;
+                    let f_out = compute(&out.clip).map_err(|e| wrap(e.into()))?;
                     let (cues, skipped) = compare_cues(&f_in, &f_styled, &f_out);
                     cases.push(Case {
                         style: style.clone(),
@@ -445,11 +451,7 @@ pub fn evaluate(
                         neutral: entry.neutral.clone(),
                         styled: entry.styled.clone(),
                         learned_from: learned_from.clone(),
-                        class: report
-                            .bodies
-                            .first()
-                            .map(|b| b.class.name().to_string())
-                            .unwrap_or_default(),
+                        class: out.used,
                         cues,
                         skipped,
                     });

@@ -20,6 +20,9 @@ use super::model::{
     Analysis, Axis, ChannelModel, ClassModel, JointModel, PairRecord, Provenance, StyleModel,
     body_size_m,
 };
+use super::rotations::analysis::{Deviations, describe};
+use super::rotations::model::{ClipDescriptor, RotationModel};
+use super::rotations::pose::{BodyPose, PoseError};
 use super::spectrum::{SpectrumError, WelchAnalyzer};
 use super::tracks::{LocalTracks, TrackError};
 use crate::formats::{FormatError, ReadOptions, read_clip};
@@ -106,6 +109,8 @@ pub enum LearnError {
     #[error(transparent)]
     Track(#[from] TrackError),
     #[error(transparent)]
+    Pose(#[from] PoseError),
+    #[error(transparent)]
     Spectrum(#[from] SpectrumError),
     #[error(transparent)]
     Format(#[from] FormatError),
@@ -136,6 +141,8 @@ pub struct ClipSpectra {
     pub body_size_m: f64,
     /// Grid samples analysed.
     pub samples: usize,
+    /// What engine v2 keeps of the clip.
+    pub descriptor: ClipDescriptor,
 }
 
 /// Analyses the first body of `clip`.
@@ -183,7 +190,18 @@ pub fn analyze_clip(clip: &Clip, options: &LearnOptions) -> Result<ClipSpectra, 
             source_name: clip.source.clone(),
         });
     };
+    let pose = BodyPose::from_clip(clip, body_id)?;
+    let deviations = Deviations::of(&pose);
+    let descriptor = describe(
+        &pose,
+        &deviations,
+        &clip.source,
+        size,
+        options.rate_hz,
+        frames,
+    )?;
     Ok(ClipSpectra {
+        descriptor,
         source: clip.source.clone(),
         channels,
         class: classification
@@ -307,6 +325,25 @@ pub fn model_from_pairs(
         .collect();
     let body_size = sizes.iter().sum::<f64>() / sizes.len() as f64;
     provenance.pairs = pairs.iter().map(|p| p.record.clone()).collect();
+    let named = |d: &ClipDescriptor, name: &str| ClipDescriptor {
+        clip: name.to_string(),
+        ..d.clone()
+    };
+    let described: Vec<(ClipDescriptor, ClipDescriptor)> = pairs
+        .iter()
+        .map(|p| {
+            (
+                named(&p.styled.descriptor, &p.record.styled),
+                named(&p.neutral.descriptor, &p.record.neutral),
+            )
+        })
+        .collect();
+    let rotations = RotationModel::from_pairs(
+        pairs
+            .iter()
+            .zip(&described)
+            .map(|(p, (s, n))| (p.record.action.as_str(), s, n)),
+    );
     Ok(StyleModel {
         name: name.to_string(),
         description: description.to_string(),
@@ -322,6 +359,7 @@ pub fn model_from_pairs(
             .collect(),
         body_size_m: body_size,
         classes,
+        rotations,
         provenance,
     })
 }

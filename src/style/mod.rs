@@ -7,8 +7,11 @@ pub mod follow;
 pub mod learn;
 pub mod model;
 pub mod period;
+pub mod recognition;
+pub mod rotations;
 pub mod spectrum;
 pub mod stream;
+pub mod stylize;
 pub mod tracks;
 pub mod transfer;
 use crate::config::KeyError;
@@ -23,8 +26,9 @@ pub struct StyleConfig {
     pub emotion: String,
     /// Intensity α: 0 = bypass, 1 = as learned, up to 2 = exaggerated.
     pub intensity: f64,
-    /// Transfer mode: `default` (clamped, signed DC posture offset), `thesis` (Deb 2017
-    /// exactly) or `ratio`.
+    /// Transfer mode: `v2` (engine v2, rotations; the live stage uses `positions` for it
+    /// until it runs engine v2), `positions` (clamped, signed DC posture offset), `thesis`
+    /// (Deb 2017 exactly) or `ratio`.
     pub mode: String,
     /// Streaming analysis window, seconds.
     pub window_s: f64,
@@ -46,7 +50,7 @@ impl Default for StyleConfig {
         StyleConfig {
             emotion: "neutral".into(),
             intensity: 1.0,
-            mode: "default".into(),
+            mode: "v2".into(),
             window_s: 2.0,
             latency_frames: 4,
             analysis_window: "predictive".into(),
@@ -66,11 +70,11 @@ impl StyleConfig {
                 "a number in 0..=2",
             ));
         }
-        if !matches!(self.mode.as_str(), "default" | "thesis" | "ratio") {
+        if let Err(e) = self.mode.parse::<transfer::TransferMode>() {
             return Err(KeyError::new(
                 "style.mode",
                 format!("{:?}", self.mode),
-                "one of default, thesis, ratio",
+                format!("one of v2, positions, thesis, ratio ({e})"),
             ));
         }
         if !(self.window_s.is_finite() && (0.2..=20.0).contains(&self.window_s)) {

@@ -18,6 +18,7 @@
 //! the analysis window once per style while streaming (`style::stream::library`).
 
 use super::classes::BodyClass;
+use super::rotations::model::RotationModel;
 use super::spectrum::{SpectrumError, resample_onto_bins};
 use crate::skeleton::{Body, KINECT_JOINT_COUNT, KinectJoint, Skeleton};
 use serde::{Deserialize, Serialize};
@@ -27,7 +28,7 @@ use std::path::Path;
 /// The `format` string of a model file.
 pub const MODEL_FORMAT: &str = "moodcast-style";
 /// The model file version this build reads and writes.
-pub const MODEL_VERSION: u32 = 1;
+pub const MODEL_VERSION: u32 = 2;
 /// The skeleton every model speaks.
 pub const MODEL_SKELETON: &str = "kinect-v2";
 
@@ -262,6 +263,8 @@ pub struct StyleModel {
     pub body_size_m: f64,
     /// Per class (index [`BodyClass::index`]); `None` when no pair had that class.
     pub classes: [Option<ClassModel>; 3],
+    /// Engine v2's data: per training action, its neutral and styled clips' descriptors.
+    pub rotations: RotationModel,
     /// Where the data came from.
     pub provenance: Provenance,
 }
@@ -289,6 +292,7 @@ struct ModelFile {
     frequencies_hz: Vec<f64>,
     body_size_m: f64,
     classes: BTreeMap<BodyClass, ClassFile>,
+    rotations: RotationModel,
     provenance: Provenance,
 }
 
@@ -334,6 +338,15 @@ fn round6(v: f64) -> f64 {
     format!("{v:.5e}").parse().unwrap_or(v)
 }
 
+/// Four significant digits: engine v2's spectra and postures (a Welch estimate from a
+/// few seconds of motion is not known to better than a percent).
+fn round4(v: f64) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return if v == 0.0 { 0.0 } else { v };
+    }
+    format!("{v:.3e}").parse().unwrap_or(v)
+}
+
 fn round_channel(c: &ChannelModel) -> ChannelModel {
     ChannelModel {
         delta: c.delta.iter().copied().map(round6).collect(),
@@ -374,16 +387,24 @@ impl StyleModel {
                 found: s.to_string(),
             });
         }
+        match value.get("version").and_then(|v| v.as_u64()) {
+            Some(v) if v == u64::from(MODEL_VERSION) => {}
+            found => {
+                let command = value
+                    .pointer("/provenance/command")
+                    .and_then(|c| c.as_str())
+                    .filter(|c| !c.is_empty())
+                    .unwrap_or("moodcast learn --name NAME --styled STYLED --neutral NEUTRAL --out FILE.json");
+                let found = found.map_or_else(|| "missing".to_string(), |v| v.to_string());
+                return Err(invalid(format!(
+                    "model version {found} is not supported; this build reads version {MODEL_VERSION} (engine v2 keeps every training action's clips, which older models lack). Regenerate the model from its pairs with: {command}"
+                )));
+            }
+        }
         let file: ModelFile = serde_json::from_value(value).map_err(|e| ModelError::Syntax {
             source_name: source_name.to_string(),
             message: e.to_string(),
         })?;
-        if file.version != MODEL_VERSION {
-            return Err(invalid(format!(
-                "version {} is not supported; this build reads version {MODEL_VERSION}",
-                file.version
-            )));
-        }
         let a = &file.analysis;
         if !(a.rate_hz.is_finite() && a.rate_hz > 0.0) || a.window_frames < 2 {
             return Err(invalid(format!(
@@ -459,6 +480,7 @@ impl StyleModel {
                 model: source_name.to_string(),
             });
         }
+        file.rotations.validate(bins).map_err(invalid)?;
         Ok(StyleModel {
             name: file.name,
             description: file.description,
@@ -466,6 +488,7 @@ impl StyleModel {
             frequencies_hz: file.frequencies_hz,
             body_size_m: file.body_size_m,
             classes,
+            rotations: file.rotations,
             provenance: file.provenance,
         })
     }
@@ -481,7 +504,7 @@ impl StyleModel {
     }
 
     /// The model as JSON text: objects indented, number arrays on one line, every number
-    /// rounded to 6 significant digits, so that regenerating a model from the same data
+    /// rounded (6 significant digits, 4 in engine v2's part), so that regenerating a model from the same data
     /// gives the same bytes.
     pub fn to_json(&self) -> String {
         let classes = BodyClass::ALL
@@ -530,6 +553,7 @@ impl StyleModel {
             frequencies_hz: self.frequencies_hz.iter().copied().map(round6).collect(),
             body_size_m: round6(self.body_size_m),
             classes,
+            rotations: self.rotations.map_numbers(&round4),
             provenance,
         };
         let mut out = Vec::new();
@@ -877,6 +901,7 @@ mod tests {
                     joints,
                 }),
             ],
+            rotations: Default::default(),
             provenance: Provenance {
                 dataset: "synthetic".into(),
                 pairs: vec![PairRecord {

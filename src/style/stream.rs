@@ -148,7 +148,7 @@ fn unreachable_defaults() -> StreamOptions {
     StreamOptions {
         emotion: library::NEUTRAL.into(),
         intensity: 1.0,
-        mode: TransferMode::Default,
+        mode: TransferMode::Positions,
         window_s: 2.0,
         latency_frames: 4,
         analysis_window: AnalysisWindow::default(),
@@ -173,7 +173,9 @@ impl StreamOptions {
             .map_err(|e| StreamError::Config {
                 key: "style.mode",
                 message: e,
-            })?;
+            })?
+            // The live stage transfers positions; engine v2 live is a later step.
+            .positional();
         let analysis_window = style
             .analysis_window
             .parse::<AnalysisWindow>()
@@ -641,6 +643,7 @@ pub(crate) mod tests {
             frequencies_hz: (0..bins).map(|b| b as f64 * 30.0 / frames as f64).collect(),
             body_size_m: 1.3,
             classes: [Some(class()), Some(class()), Some(class())],
+            rotations: Default::default(),
             provenance: Provenance::default(),
         }
     }
@@ -766,7 +769,7 @@ pub(crate) mod tests {
         let model = synthetic_model("synthetic", 1.0, n);
         let clip = clip_of(n, &[1]);
         for mode in [
-            TransferMode::Default,
+            TransferMode::Positions,
             TransferMode::Thesis,
             TransferMode::Ratio,
         ] {

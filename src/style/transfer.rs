@@ -40,25 +40,48 @@ use glam::DVec3;
 use realfft::num_complex::Complex64;
 use std::sync::Arc;
 
-/// How amplitudes are changed (see the module docs).
+/// How a style is applied. `v2` is engine v2 (`style::rotations`); the other three are
+/// the positional transfer of this module.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum TransferMode {
-    /// Clamped additive, signed DC posture offset, body-size scaled.
+    /// Engine v2: joint rotations, pairs like the input, shrunk log gains, capped
+    /// posture, tempo, planted feet (`style::rotations::transfer`).
     #[default]
-    Default,
+    V2,
+    /// Positions: clamped additive, signed DC posture offset, body-size scaled (the
+    /// default before engine v2).
+    Positions,
     /// Deb 2017's additive mode exactly: unclamped, DC by magnitude, unscaled.
     Thesis,
-    /// Multiplicative: `R·((R^s+ε)/(R^r+ε))^α`.
+    /// Multiplicative on positions: `R·((R^s+ε)/(R^r+ε))^α`.
     Ratio,
 }
 
 impl TransferMode {
-    /// `default`, `thesis`, `ratio`.
+    /// Every mode, in the order `--help` lists them.
+    pub const ALL: [TransferMode; 4] = [
+        TransferMode::V2,
+        TransferMode::Positions,
+        TransferMode::Thesis,
+        TransferMode::Ratio,
+    ];
+
+    /// `v2`, `positions`, `thesis`, `ratio`.
     pub fn name(self) -> &'static str {
         match self {
-            TransferMode::Default => "default",
+            TransferMode::V2 => "v2",
+            TransferMode::Positions => "positions",
             TransferMode::Thesis => "thesis",
             TransferMode::Ratio => "ratio",
+        }
+    }
+
+    /// The positional mode that stands in for this one where only positions are
+    /// transferred (the live stage, until it runs engine v2): `v2` becomes `positions`.
+    pub fn positional(self) -> TransferMode {
+        match self {
+            TransferMode::V2 => TransferMode::Positions,
+            m => m,
         }
     }
 }
@@ -73,11 +96,15 @@ impl std::str::FromStr for TransferMode {
     type Err = String;
     fn from_str(s: &str) -> Result<TransferMode, String> {
         match s {
-            "default" => Ok(TransferMode::Default),
+            "v2" => Ok(TransferMode::V2),
+            "positions" => Ok(TransferMode::Positions),
             "thesis" => Ok(TransferMode::Thesis),
             "ratio" => Ok(TransferMode::Ratio),
+            "default" => Err(
+                "'default' is no longer a mode: the positional transfer that was the default is now 'positions', and the default is 'v2'".into(),
+            ),
             _ => Err(format!(
-                "'{s}' is not a transfer mode; expected default, thesis or ratio"
+                "'{s}' is not a transfer mode; expected v2, positions, thesis or ratio"
             )),
         }
     }
@@ -172,13 +199,13 @@ pub fn apply_channel(
                 *bin = polar_bin(r + alpha * delta, f.arg(), k, n);
             }
         }
-        TransferMode::Default | TransferMode::Ratio => {
+        TransferMode::V2 | TransferMode::Positions | TransferMode::Ratio => {
             let scaled = alpha * p.scale;
             let per_bin = scaled * p.density;
             for (k, bin) in spectrum.iter_mut().enumerate().skip(1) {
                 let f = *bin;
                 let r = f.norm() * amplitude_scale(k, n);
-                let r_new = if p.mode == TransferMode::Default {
+                let r_new = if p.mode == TransferMode::Positions {
                     (r + per_bin * channel.delta[k]).max(0.0)
                 } else {
                     r * style_ratio(channel.neutral[k], channel.delta[k], p.ratio_epsilon_m)
@@ -228,7 +255,7 @@ pub struct TransferOptions {
 impl Default for TransferOptions {
     fn default() -> TransferOptions {
         TransferOptions {
-            mode: TransferMode::Default,
+            mode: TransferMode::Positions,
             intensity: 1.0,
             class: None,
             thresholds: ClassThresholds::default(),
@@ -443,7 +470,7 @@ fn stylize_body(
     let mut displacement = vec![DVec3::ZERO; n * joints];
     let mut styled = vec![false; joints];
     let params = SpectralParams {
-        mode: options.mode,
+        mode: options.mode.positional(),
         intensity: options.intensity,
         scale,
         ratio_epsilon_m: options.ratio_epsilon_m,
@@ -538,7 +565,7 @@ mod tests {
             .collect();
         let (_, mut s) = spectrum_of(&x);
         let p = SpectralParams {
-            mode: TransferMode::Default,
+            mode: TransferMode::Positions,
             intensity: 1.0,
             scale: 1.0,
             ratio_epsilon_m: DEFAULT_RATIO_EPSILON_M,
@@ -583,14 +610,14 @@ mod tests {
                 mean_offset_m: 0.0,
                 dc_magnitude_delta_m: 0.0,
             };
-            for mode in [TransferMode::Default, TransferMode::Ratio] {
+            for mode in [TransferMode::Positions, TransferMode::Ratio] {
                 let mut s = original.clone();
                 let p = SpectralParams { mode, intensity: alpha, scale: 1.0, ratio_epsilon_m: 1e-3, density: 1.0 };
                 apply_channel(&mut s, n, &ch, &p).unwrap();
                 for k in 1..bins {
                     let r0 = original[k].norm() * amplitude_scale(k, n);
                     let r1 = s[k].norm() * amplitude_scale(k, n);
-                    if mode == TransferMode::Default {
+                    if mode == TransferMode::Positions {
                         proptest::prop_assert!((r1 - (r0 + alpha * ch.delta[k]).max(0.0)).abs() < 1e-9);
                     }
                     proptest::prop_assert!(r1 >= 0.0 && r1.is_finite());
@@ -607,7 +634,7 @@ mod tests {
     #[test]
     fn modes_parse() {
         for m in [
-            TransferMode::Default,
+            TransferMode::Positions,
             TransferMode::Thesis,
             TransferMode::Ratio,
         ] {

@@ -651,11 +651,11 @@ impl BodySlot {
                         *c = (g - 1.0) * p;
                     }
                 }
-                TransferMode::Default | TransferMode::Thesis => {
+                TransferMode::V2 | TransferMode::Positions | TransferMode::Thesis => {
                     // g − 1 = (R' − R)/R = s·add/R, at least −1 where the default mode
                     // clamps R' at 0, at most max_gain − 1; 0 where the bin has no phase
                     // (inverse amplitude 0).
-                    let lo = if ctx.mode == TransferMode::Default {
+                    let lo = if ctx.mode != TransferMode::Thesis {
                         -1.0
                     } else {
                         f32::NEG_INFINITY

@@ -1,0 +1,76 @@
+//! One entry point for every transfer mode: engine v2 (`style::rotations`) or the
+//! positional transfer (`style::transfer`), for the commands and evaluations that run
+//! several modes on the same clip.
+
+use super::model::StyleModel;
+use super::rotations::pose::PoseError;
+use super::rotations::transfer::{self as v2, V2Error, V2Options};
+use super::transfer::{TransferError, TransferMode, TransferOptions, stylize_clip};
+use crate::skeleton::Clip;
+
+/// Why a clip could not be stylized, in either engine.
+#[derive(Debug, thiserror::Error)]
+pub enum StylizeError {
+    #[error(transparent)]
+    Positions(#[from] TransferError),
+    #[error(transparent)]
+    V2(#[from] V2Error),
+}
+
+impl From<PoseError> for StylizeError {
+    fn from(e: PoseError) -> StylizeError {
+        StylizeError::V2(e.into())
+    }
+}
+
+/// A stylized clip and a short account of what was used: the body-part class of the
+/// positional modes, the chosen actions of engine v2.
+#[derive(Debug, Clone)]
+pub struct Stylized {
+    pub clip: Clip,
+    /// "whole-body", or "walk-left, walk-right".
+    pub used: String,
+    pub warnings: Vec<String>,
+}
+
+/// Stylizes `clip` with `model` in `mode`: engine v2 with `v2_options` (its intensity
+/// taken from `positional.intensity`), the positional transfer with `positional` (its
+/// mode set to `mode`).
+pub fn stylize(
+    clip: &Clip,
+    model: &StyleModel,
+    mode: TransferMode,
+    positional: &TransferOptions,
+    v2_options: &V2Options,
+) -> Result<Stylized, StylizeError> {
+    if mode == TransferMode::V2 {
+        let options = V2Options {
+            intensity: positional.intensity,
+            ..v2_options.clone()
+        };
+        let (clip, bodies, warnings) = v2::stylize_clip(clip, model, &options)?;
+        let used = bodies
+            .first()
+            .map(|b| b.chosen_actions().join(", "))
+            .unwrap_or_default();
+        return Ok(Stylized {
+            clip,
+            used,
+            warnings,
+        });
+    }
+    let options = TransferOptions {
+        mode,
+        ..positional.clone()
+    };
+    let (clip, report) = stylize_clip(clip, model, &options)?;
+    Ok(Stylized {
+        clip,
+        used: report
+            .bodies
+            .first()
+            .map(|b| b.class.name().to_string())
+            .unwrap_or_default(),
+        warnings: report.warnings,
+    })
+}
