@@ -3,7 +3,10 @@
 //! module composes them, loads the file and validates it with the key's name in errors.
 
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::Path;
+
+pub use crate::pipeline::{DEFAULT_SOURCE, StreamConfig};
+pub use crate::settings::{KeyError, resolve_data_path};
 
 /// The shipped default configuration, embedded so that moodcast runs from any directory.
 pub const DEFAULT_TOML: &str = include_str!("../config/default.toml");
@@ -19,7 +22,7 @@ pub struct Config {
     /// `[filter]`: the optional One Euro jitter filter after the spectral stage.
     pub filter: crate::post::FilterConfig,
     /// `[control]`: the OSC control port (`/moodcast/emotion`, ...).
-    pub control: crate::pipeline::ControlConfig,
+    pub control: crate::control::ControlConfig,
     /// `[capture]`: live sources (Kinect via OpenNI2 + NiTE2, OSC in).
     pub capture: crate::capture::CaptureConfig,
     /// `[[sink]]`: OSC targets, each with its schema.
@@ -41,45 +44,6 @@ impl Default for Config {
     }
 }
 
-/// `[stream]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct StreamConfig {
-    /// `FILE` (.bvh, .csv, .mcr), `kinect`, or `osc:PORT`.
-    pub source: String,
-    /// Replay speed factor: 1 = real time, 2 = twice as fast, 0 = as fast as possible.
-    pub speed: f64,
-    /// Replay the file again from the start when it ends.
-    #[serde(rename = "loop")]
-    pub looped: bool,
-    /// Skip this much from the start of the file, seconds.
-    pub trim_start_s: f64,
-    /// Stop this far into the file, seconds (0 = to the end).
-    pub trim_end_s: f64,
-    /// Capacity of each bounded channel between threads, frames. When full, the oldest
-    /// frame is dropped and counted.
-    pub queue_frames: usize,
-    /// Seconds between status-line updates on stderr (0 = no status line).
-    pub status_interval_s: f64,
-}
-
-impl Default for StreamConfig {
-    fn default() -> StreamConfig {
-        StreamConfig {
-            source: DEFAULT_SOURCE.to_string(),
-            speed: 1.0,
-            looped: false,
-            trim_start_s: 0.0,
-            trim_end_s: 0.0,
-            queue_frames: 8,
-            status_interval_s: 1.0,
-        }
-    }
-}
-
-/// The bundled recording `moodcast stream` replays when no source is given.
-pub const DEFAULT_SOURCE: &str = "fixtures/kinect-v2/Ges01_wavehand.csv";
-
 /// A configuration error: which file, which key, what was found, what was expected.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -94,94 +58,6 @@ pub enum ConfigError {
         found: String,
         expected: String,
     },
-}
-
-/// A problem with one key, before the file name is known (sections report these).
-#[derive(Debug, Clone, PartialEq)]
-pub struct KeyError {
-    /// Dotted key (`stream.speed`, `sink[1].schema`).
-    pub key: String,
-    pub found: String,
-    pub expected: String,
-}
-
-impl KeyError {
-    pub fn new(key: impl Into<String>, found: impl ToString, expected: impl Into<String>) -> Self {
-        KeyError {
-            key: key.into(),
-            found: found.to_string(),
-            expected: expected.into(),
-        }
-    }
-}
-
-impl KeyError {
-    /// Checks that `value`, the setting `key`, is an IP address (addresses to bind).
-    pub(crate) fn check_ip(key: &str, value: &str) -> Result<(), KeyError> {
-        match value.parse::<std::net::IpAddr>() {
-            Ok(_) => Ok(()),
-            Err(_) => Err(KeyError::new(
-                key,
-                format!("{value:?}"),
-                "an IP address such as 127.0.0.1",
-            )),
-        }
-    }
-}
-
-impl StreamConfig {
-    fn validate(&self) -> Result<(), KeyError> {
-        if !(self.speed.is_finite() && self.speed >= 0.0) {
-            return Err(KeyError::new(
-                "stream.speed",
-                self.speed,
-                "a number >= 0 (1 = real time, 0 = as fast as possible)",
-            ));
-        }
-        if !(self.trim_start_s.is_finite() && self.trim_start_s >= 0.0) {
-            return Err(KeyError::new(
-                "stream.trim_start_s",
-                self.trim_start_s,
-                "seconds >= 0",
-            ));
-        }
-        if !(self.trim_end_s.is_finite() && self.trim_end_s >= 0.0) {
-            return Err(KeyError::new(
-                "stream.trim_end_s",
-                self.trim_end_s,
-                "seconds >= 0 (0 = to the end)",
-            ));
-        }
-        if self.trim_end_s > 0.0 && self.trim_end_s <= self.trim_start_s {
-            return Err(KeyError::new(
-                "stream.trim_end_s",
-                self.trim_end_s,
-                format!("0 or more than stream.trim_start_s ({})", self.trim_start_s),
-            ));
-        }
-        if self.queue_frames == 0 || self.queue_frames > 4096 {
-            return Err(KeyError::new(
-                "stream.queue_frames",
-                self.queue_frames,
-                "1..=4096 frames",
-            ));
-        }
-        if !(self.status_interval_s.is_finite() && self.status_interval_s >= 0.0) {
-            return Err(KeyError::new(
-                "stream.status_interval_s",
-                self.status_interval_s,
-                "seconds >= 0",
-            ));
-        }
-        if self.source.trim().is_empty() {
-            return Err(KeyError::new(
-                "stream.source",
-                "\"\"",
-                "a file path, `kinect` or `osc:PORT`",
-            ));
-        }
-        Ok(())
-    }
 }
 
 impl Config {
@@ -227,18 +103,6 @@ impl Config {
         }
         Ok(())
     }
-}
-
-/// Resolves a path given in the configuration or on the command line: as given when it
-/// exists, else relative to the moodcast source tree (so the bundled fixtures are found
-/// when running from elsewhere inside a checkout).
-pub fn resolve_data_path(p: &str) -> PathBuf {
-    let given = PathBuf::from(p);
-    if given.exists() || given.is_absolute() {
-        return given;
-    }
-    let in_tree = Path::new(env!("CARGO_MANIFEST_DIR")).join(p);
-    if in_tree.exists() { in_tree } else { given }
 }
 
 #[cfg(test)]

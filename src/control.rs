@@ -21,11 +21,13 @@
 //! neutral, `1`–`9` the listed styles, `+`/`-` intensity ±0.1, `b` bypass on/off.
 
 use crate::capture::osc_in::number;
-use crate::pipeline::{ControlCommand, ControlConfig};
+use crate::settings::KeyError;
+use crate::stage::ControlCommand;
 use crate::style::stream::library::{NEUTRAL, StyleLibrary};
 use crate::telemetry::Telemetry;
 use crossbeam_channel::{Receiver, Sender, TrySendError, bounded};
 use rosc::{OscPacket, OscType};
+use serde::{Deserialize, Serialize};
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed};
@@ -36,6 +38,32 @@ use std::time::{Duration, Instant};
 pub const CONTROL_QUEUE: usize = 64;
 
 pub use crate::capture::osc_in::{MAX_BUNDLE_DEPTH, nesting_ok};
+
+/// `[control]`: the OSC control port (`/moodcast/emotion s`, `/moodcast/intensity f`,
+/// `/moodcast/bypass i`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControlConfig {
+    /// UDP port to listen on; 0 = no control port.
+    pub port: u16,
+    /// Address to bind (127.0.0.1: only this machine can steer the stream).
+    pub bind: String,
+}
+
+impl Default for ControlConfig {
+    fn default() -> ControlConfig {
+        ControlConfig {
+            port: 9100,
+            bind: "127.0.0.1".into(),
+        }
+    }
+}
+
+impl ControlConfig {
+    pub(crate) fn validate(&self) -> Result<(), KeyError> {
+        KeyError::check_ip("control.bind", &self.bind)
+    }
+}
 
 /// The keyboard's intensity step.
 pub const INTENSITY_STEP: f64 = 0.1;

@@ -15,6 +15,10 @@
 //! - [`post`]: bone-length restoration, filtering, positions to rotations;
 //! - [`sink`]: OSC schemas and the UDP sender;
 //! - [`pipeline`]: threads, bounded channels, shutdown; [`telemetry`]: counters;
+//! - [`stage`]: the per-frame stage trait and live control commands, shared by `style`,
+//!   `control` and `pipeline`; [`control`]: the OSC control port and keyboard;
+//! - [`settings`]: what every layer's config section shares (the one-key error);
+//!   [`config`] composes the sections;
 //! - [`render`]: previews and plots.
 
 pub mod capture;
@@ -25,8 +29,10 @@ pub mod formats;
 pub mod pipeline;
 pub mod post;
 pub mod render;
+pub mod settings;
 pub mod sink;
 pub mod skeleton;
+pub mod stage;
 pub mod style;
 pub mod telemetry;
 #[doc(hidden)]

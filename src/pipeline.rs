@@ -17,10 +17,11 @@
 //!   (Ctrl-C); queued frames are still processed and sent before the threads exit.
 
 use crate::capture::{CaptureError, Source};
-use crate::config::KeyError;
 use crate::formats::FormatError;
+use crate::settings::KeyError;
 use crate::sink::{Sink, SinkStats};
 use crate::skeleton::{CaptureStamp, Frame, Skeleton};
+pub use crate::stage::{ControlCommand, PassThrough, Stage};
 use crate::telemetry::{Telemetry, TelemetrySnapshot, human_us};
 use crossbeam_channel::{Receiver, SendTimeoutError, Sender, TrySendError, bounded};
 use serde::{Deserialize, Serialize};
@@ -29,71 +30,98 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
 use std::time::{Duration, Instant};
 
-/// `[control]`: the OSC control port (`/moodcast/emotion s`, `/moodcast/intensity f`,
-/// `/moodcast/bypass i`).
+/// `[stream]`: what the pipeline runs (the source) and how: pacing, trimming, queues,
+/// the status line.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
-pub struct ControlConfig {
-    /// UDP port to listen on; 0 = no control port.
-    pub port: u16,
-    /// Address to bind (127.0.0.1: only this machine can steer the stream).
-    pub bind: String,
+pub struct StreamConfig {
+    /// `FILE` (.bvh, .csv, .mcr), `kinect`, or `osc:PORT`.
+    pub source: String,
+    /// Replay speed factor: 1 = real time, 2 = twice as fast, 0 = as fast as possible.
+    pub speed: f64,
+    /// Replay the file again from the start when it ends.
+    #[serde(rename = "loop")]
+    pub looped: bool,
+    /// Skip this much from the start of the file, seconds.
+    pub trim_start_s: f64,
+    /// Stop this far into the file, seconds (0 = to the end).
+    pub trim_end_s: f64,
+    /// Capacity of each bounded channel between threads, frames. When full, the oldest
+    /// frame is dropped and counted.
+    pub queue_frames: usize,
+    /// Seconds between status-line updates on stderr (0 = no status line).
+    pub status_interval_s: f64,
 }
 
-impl Default for ControlConfig {
-    fn default() -> ControlConfig {
-        ControlConfig {
-            port: 9100,
-            bind: "127.0.0.1".into(),
+impl Default for StreamConfig {
+    fn default() -> StreamConfig {
+        StreamConfig {
+            source: DEFAULT_SOURCE.to_string(),
+            speed: 1.0,
+            looped: false,
+            trim_start_s: 0.0,
+            trim_end_s: 0.0,
+            queue_frames: 8,
+            status_interval_s: 1.0,
         }
     }
 }
 
-impl ControlConfig {
+/// The bundled recording `moodcast stream` replays when no source is given.
+pub const DEFAULT_SOURCE: &str = "fixtures/kinect-v2/Ges01_wavehand.csv";
+
+impl StreamConfig {
     pub(crate) fn validate(&self) -> Result<(), KeyError> {
-        KeyError::check_ip("control.bind", &self.bind)
-    }
-}
-
-/// A live change of the style, from the keyboard or the OSC control port.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ControlCommand {
-    /// Switch to this style (a shipped name, a model path, or `neutral`).
-    Emotion(String),
-    /// Set the intensity α (0..2).
-    Intensity(f64),
-    /// Bypass the style (true) or apply it again (false).
-    Bypass(bool),
-}
-
-/// The process thread's work on each frame.
-pub trait Stage: Send {
-    /// Transforms one frame in place. Must not allocate in steady state.
-    fn process(&mut self, frame: &mut Frame);
-
-    /// A short description ("pass-through", "angry 1.00, window 2.0 s, d = 4").
-    fn describe(&self) -> String;
-
-    /// The algorithmic delay, frames: the output of frame t holds the motion of t - d.
-    /// When a source ends by itself (a replay, not a stop), [`run`] processes d empty
-    /// frames more, one period apart, so that the last d frames of motion are sent too.
-    fn latency_frames(&self) -> usize {
-        0
-    }
-
-    /// Applies a live control command (emotion, intensity, bypass).
-    fn control(&mut self, _command: &ControlCommand) {}
-}
-
-/// The stage that leaves frames as they are.
-#[derive(Debug, Default, Clone, Copy)]
-pub struct PassThrough;
-
-impl Stage for PassThrough {
-    fn process(&mut self, _frame: &mut Frame) {}
-
-    fn describe(&self) -> String {
-        "pass-through".into()
+        if !(self.speed.is_finite() && self.speed >= 0.0) {
+            return Err(KeyError::new(
+                "stream.speed",
+                self.speed,
+                "a number >= 0 (1 = real time, 0 = as fast as possible)",
+            ));
+        }
+        if !(self.trim_start_s.is_finite() && self.trim_start_s >= 0.0) {
+            return Err(KeyError::new(
+                "stream.trim_start_s",
+                self.trim_start_s,
+                "seconds >= 0",
+            ));
+        }
+        if !(self.trim_end_s.is_finite() && self.trim_end_s >= 0.0) {
+            return Err(KeyError::new(
+                "stream.trim_end_s",
+                self.trim_end_s,
+                "seconds >= 0 (0 = to the end)",
+            ));
+        }
+        if self.trim_end_s > 0.0 && self.trim_end_s <= self.trim_start_s {
+            return Err(KeyError::new(
+                "stream.trim_end_s",
+                self.trim_end_s,
+                format!("0 or more than stream.trim_start_s ({})", self.trim_start_s),
+            ));
+        }
+        if self.queue_frames == 0 || self.queue_frames > 4096 {
+            return Err(KeyError::new(
+                "stream.queue_frames",
+                self.queue_frames,
+                "1..=4096 frames",
+            ));
+        }
+        if !(self.status_interval_s.is_finite() && self.status_interval_s >= 0.0) {
+            return Err(KeyError::new(
+                "stream.status_interval_s",
+                self.status_interval_s,
+                "seconds >= 0",
+            ));
+        }
+        if self.source.trim().is_empty() {
+            return Err(KeyError::new(
+                "stream.source",
+                "\"\"",
+                "a file path, `kinect` or `osc:PORT`",
+            ));
+        }
+        Ok(())
     }
 }
 

@@ -93,7 +93,7 @@ pub trait Source: Send {
     }
 }
 
-use crate::config::KeyError;
+use crate::settings::KeyError;
 use serde::{Deserialize, Serialize};
 
 /// `[capture]`: live sources.
@@ -171,7 +171,7 @@ pub fn open_source(
     if let Some(live) = open_live_source(spec, capture) {
         return live;
     }
-    let path = crate::config::resolve_data_path(spec.trim());
+    let path = crate::settings::resolve_data_path(spec.trim());
     let (clip, report) = crate::formats::read_clip(&path, read)?;
     for w in &report.warnings {
         tracing::warn!("{w}");

@@ -4,7 +4,7 @@ pub mod bones;
 pub mod one_euro;
 pub mod retarget;
 
-use crate::config::KeyError;
+use crate::settings::KeyError;
 use serde::{Deserialize, Serialize};
 
 /// `[filter]`: the One Euro filter (Casiez et al. 2012) applied after the spectral stage.

@@ -29,7 +29,7 @@ pub mod udp;
 pub mod vmc;
 pub mod vrchat;
 
-use crate::config::KeyError;
+use crate::settings::KeyError;
 use crate::skeleton::{Frame, Skeleton};
 use glam::{DQuat, DVec3};
 use osc::{Packets, Packing, Timetag};

@@ -25,8 +25,8 @@
 
 use super::osc::{Arg, Message, Packets};
 use super::{FrameView, SchemaEncoder, joint_position};
-use crate::config::KeyError;
 use crate::post::retarget::{BodyRetargeter, RigJoint};
+use crate::settings::KeyError;
 use crate::skeleton::KinectJoint as K;
 use serde::{Deserialize, Serialize};
 

@@ -29,7 +29,7 @@
 
 use super::osc::{Arg, Message, Packets};
 use super::{FrameView, SchemaEncoder, SkeletonKey, joint_position};
-use crate::config::KeyError;
+use crate::settings::KeyError;
 use crate::skeleton::{KinectJoint, Skeleton};
 use serde::{Deserialize, Serialize};
 

@@ -29,8 +29,8 @@
 
 use super::osc::{Arg, Message, Packets};
 use super::{Coordinates, FrameView, SchemaEncoder};
-use crate::config::KeyError;
 use crate::post::retarget::{BodyRetargeter, RIG_JOINT_COUNT, RestPose, RigJoint};
+use crate::settings::KeyError;
 use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 

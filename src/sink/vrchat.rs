@@ -21,8 +21,8 @@
 
 use super::osc::{Arg, Message, Packets};
 use super::{Coordinates, FrameView, SchemaEncoder};
-use crate::config::KeyError;
 use crate::post::retarget::{BodyRetargeter, RestPose, RigJoint};
+use crate::settings::KeyError;
 use crate::skeleton::KinectJoint as K;
 use glam::{DQuat, DVec3, EulerRot};
 use serde::{Deserialize, Serialize};

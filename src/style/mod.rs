@@ -11,7 +11,7 @@ pub mod spectrum;
 pub mod stream;
 pub mod tracks;
 pub mod transfer;
-use crate::config::KeyError;
+use crate::settings::KeyError;
 use serde::{Deserialize, Serialize};
 
 /// `[style]`: which style is applied and how the streaming stage analyses the motion.

@@ -83,11 +83,11 @@ pub mod predict;
 pub mod testkit;
 pub mod window;
 
-use crate::pipeline::{ControlCommand, Stage};
 use crate::post::FilterConfig;
 use crate::post::bones::BoneRestorer;
 use crate::post::one_euro::OneEuroParams;
 use crate::skeleton::{Body, Clip, Frame, Skeleton};
+use crate::stage::{ControlCommand, Stage};
 use crate::style::StyleConfig;
 use crate::style::classes::{BodyClass, ClassThresholds};
 use crate::style::follow::{Follow, follow_plan};

@@ -1,0 +1,51 @@
+//! What every layer's configuration section shares, below all of them: the error of one
+//! key ([`KeyError`]: this key, this value, this expectation), the checks several
+//! sections make, and where a configured path is found. Each layer defines and validates
+//! its own section with these; `config` only composes the sections and names the file.
+
+use std::path::{Path, PathBuf};
+
+/// A problem with one key, before the file name is known (sections report these).
+#[derive(Debug, Clone, PartialEq)]
+pub struct KeyError {
+    /// Dotted key (`stream.speed`, `sink[1].schema`).
+    pub key: String,
+    pub found: String,
+    pub expected: String,
+}
+
+impl KeyError {
+    pub fn new(key: impl Into<String>, found: impl ToString, expected: impl Into<String>) -> Self {
+        KeyError {
+            key: key.into(),
+            found: found.to_string(),
+            expected: expected.into(),
+        }
+    }
+}
+
+impl KeyError {
+    /// Checks that `value`, the setting `key`, is an IP address (addresses to bind).
+    pub(crate) fn check_ip(key: &str, value: &str) -> Result<(), KeyError> {
+        match value.parse::<std::net::IpAddr>() {
+            Ok(_) => Ok(()),
+            Err(_) => Err(KeyError::new(
+                key,
+                format!("{value:?}"),
+                "an IP address such as 127.0.0.1",
+            )),
+        }
+    }
+}
+
+/// Resolves a path given in the configuration or on the command line: as given when it
+/// exists, else relative to the moodcast source tree (so the bundled fixtures are found
+/// when running from elsewhere inside a checkout).
+pub fn resolve_data_path(p: &str) -> PathBuf {
+    let given = PathBuf::from(p);
+    if given.exists() || given.is_absolute() {
+        return given;
+    }
+    let in_tree = Path::new(env!("CARGO_MANIFEST_DIR")).join(p);
+    if in_tree.exists() { in_tree } else { given }
+}
