@@ -17,7 +17,7 @@ pub struct ConvertArgs {
     /// The file to write (.mcr, .csv or .bvh).
     pub output: PathBuf,
     #[command(flatten)]
-    pub read: super::features::ReadArgs,
+    pub read: super::input::ReadArgs,
 }
 
 pub fn run(args: ConvertArgs, _config: &Config) -> anyhow::Result<()> {

@@ -1,7 +1,7 @@
 //! `moodcast extend IN --duration 30s --out OUT`: loops a cyclic action (a walk, a wave)
 //! to any length at whole periods with a cross-faded seam (see `style::period`).
 
-use super::features::ReadArgs;
+use super::input::ReadArgs;
 use crate::config::Config;
 use crate::formats::{FileKind, write_clip};
 use crate::style::period::{ClipLength, ExtendOptions, PeriodOptions, extend};

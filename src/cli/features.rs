@@ -3,10 +3,7 @@
 //! `style::features`), or how they change between two clips.
 
 use crate::config::Config;
-use crate::formats::{ReadOptions, read_clip};
-use crate::skeleton::{Clip, JointMap};
 use crate::style::features::{Features, compare, comparison_table, compute, compute_body};
-use anyhow::Context;
 use std::path::{Path, PathBuf};
 
 /// Print a clip's kinematic emotion cues (speed, elbow angles, tilt, ...).
@@ -31,44 +28,7 @@ pub struct Args {
     #[arg(long, value_name = "ID")]
     pub body: Option<u32>,
     #[command(flatten)]
-    pub read: ReadArgs,
-}
-
-/// How motion files are read (shared by the commands of this group).
-#[derive(Debug, Clone, Default, clap::Args)]
-pub struct ReadArgs {
-    /// Joint map for BVH files: a shipped map's name (bandai-namco, cmu) or a .toml file
-    /// (default: the shipped map that fits).
-    #[arg(long, value_name = "NAME|FILE")]
-    pub joint_map: Option<String>,
-    /// BVH length unit in metres (default: the joint map's, else guessed from the figure).
-    #[arg(long, value_name = "METRES")]
-    pub bvh_unit: Option<f64>,
-}
-
-impl ReadArgs {
-    /// The reader options these flags ask for.
-    pub fn options(&self) -> anyhow::Result<ReadOptions> {
-        let joint_map = match &self.joint_map {
-            Some(m) => Some(JointMap::by_name_or_path(m).context("--joint-map")?),
-            None => None,
-        };
-        if let Some(u) = self.bvh_unit
-            && !(u.is_finite() && u > 0.0)
-        {
-            anyhow::bail!("--bvh-unit {u}: expected a length in metres > 0 (0.01 for centimetres)");
-        }
-        Ok(ReadOptions {
-            bvh_unit_m: self.bvh_unit,
-            joint_map,
-        })
-    }
-
-    /// Reads `path`, logging the reader's warnings.
-    pub fn read(&self, path: &Path) -> anyhow::Result<Clip> {
-        let (clip, _report) = read_clip(path, &self.options()?)?;
-        Ok(clip)
-    }
+    pub read: super::input::ReadArgs,
 }
 
 pub fn run(args: Args, _config: &Config) -> anyhow::Result<()> {

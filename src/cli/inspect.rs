@@ -1,6 +1,6 @@
 //! `moodcast inspect FILE`: what a motion file holds.
 
-use super::features::ReadArgs;
+use super::input::ReadArgs;
 use crate::config::Config;
 use crate::formats::read_clip;
 use crate::skeleton::{Clip, TrackingState};

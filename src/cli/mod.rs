@@ -12,6 +12,7 @@ pub mod devices;
 pub mod evaluate;
 pub mod extend;
 pub mod features;
+pub mod input;
 pub mod inspect;
 pub mod learn;
 pub mod plot;
@@ -96,6 +97,21 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::StreamFidelity(args) => stream_fidelity::run(args, &config),
         // [cli-dispatch]
     }
+}
+
+// Shared pieces of several commands' flags (the reading flags are in [`input`]).
+
+/// Parses `WIDTHxHEIGHT` (pixels): the image size flags of `render` and `plot`.
+pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("'{s}': expected WIDTHxHEIGHT in pixels, e.g. 320x400"))?;
+    let n = |v: &str| {
+        v.trim()
+            .parse::<u32>()
+            .map_err(|_| format!("'{s}': expected WIDTHxHEIGHT in pixels, e.g. 320x400"))
+    };
+    Ok((n(w)?, n(h)?))
 }
 
 fn default_command() -> Command {

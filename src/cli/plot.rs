@@ -1,8 +1,9 @@
 //! `moodcast plot spectrum|style|features ... --out FILE.png`: charts of the analyses
 //! (see `render::plots`).
 
-use super::features::ReadArgs;
-use super::render::{parse_size, read_clips};
+use super::input::ReadArgs;
+use super::input::read_clips;
+use super::parse_size;
 use crate::config::Config;
 use crate::render::plots::{self, SpectrumPlot};
 use crate::skeleton::Clip;
@@ -150,7 +151,7 @@ fn file_name(p: &Path) -> String {
         .unwrap_or_else(|| p.display().to_string())
 }
 
-/// Reads IN and the --compare clips (see [`super::render::read_clips`]), and their labels
+/// Reads IN and the --compare clips (see [`super::input::read_clips`]), and their labels
 /// (--label or the file name).
 fn read_labelled(
     read: &ReadArgs,

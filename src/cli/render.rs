@@ -1,12 +1,11 @@
 //! `moodcast render IN [--compare OTHER ...] --out preview.gif|png`: stick-figure previews
 //! of clips side by side (see `render`).
 
-use super::features::ReadArgs;
+use super::input::{ReadArgs, read_clips};
+use super::parse_size;
 use crate::config::Config;
 use crate::render::{self, ImageKind, Panel, RenderOptions, ViewSet};
-use crate::skeleton::Clip;
-use anyhow::Context;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Which views to draw.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -17,19 +16,6 @@ pub enum ViewArg {
     Side,
     /// Front and side next to each other.
     Both,
-}
-
-/// Parses `WIDTHxHEIGHT` (pixels).
-pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
-    let (w, h) = s
-        .split_once(['x', 'X'])
-        .ok_or_else(|| format!("'{s}': expected WIDTHxHEIGHT in pixels, e.g. 320x400"))?;
-    let n = |v: &str| {
-        v.trim()
-            .parse::<u32>()
-            .map_err(|_| format!("'{s}': expected WIDTHxHEIGHT in pixels, e.g. 320x400"))
-    };
-    Ok((n(w)?, n(h)?))
 }
 
 /// Render clips as stick figures side by side: an animated GIF or a PNG contact sheet.
@@ -81,36 +67,6 @@ pub struct Args {
     pub fixed_camera: bool,
     #[command(flatten)]
     pub read: ReadArgs,
-}
-
-/// Reads IN and the --compare clips, in order, after checking that at most one --label
-/// value was given per clip. Each clip's source is the path given, so that errors and
-/// titles name it (a recording's header may name its origin).
-pub(crate) fn read_clips(
-    read: &ReadArgs,
-    input: &Path,
-    compare: &[PathBuf],
-    labels: usize,
-) -> anyhow::Result<Vec<Clip>> {
-    let paths: Vec<&Path> = std::iter::once(input)
-        .chain(compare.iter().map(PathBuf::as_path))
-        .collect();
-    if labels > paths.len() {
-        anyhow::bail!(
-            "{labels} --label values for {} clips: give at most one label per clip, in order (IN first)",
-            paths.len()
-        );
-    }
-    paths
-        .iter()
-        .map(|p| {
-            let mut clip = read
-                .read(p)
-                .with_context(|| format!("reading {}", p.display()))?;
-            clip.source = p.display().to_string();
-            Ok(clip)
-        })
-        .collect()
 }
 
 pub fn run(args: Args, _config: &Config) -> anyhow::Result<()> {

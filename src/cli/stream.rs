@@ -103,7 +103,7 @@ pub struct StreamArgs {
     #[arg(long)]
     pub no_status: bool,
     #[command(flatten)]
-    pub read: super::features::ReadArgs,
+    pub read: super::input::ReadArgs,
 }
 
 /// Applies the flags over the configuration.

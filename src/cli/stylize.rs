@@ -1,7 +1,7 @@
 //! `moodcast stylize IN --emotion NAME --out OUT`: the offline transfer of a whole clip
 //! (see `style::transfer`).
 
-use super::features::ReadArgs;
+use super::input::ReadArgs;
 use crate::config::Config;
 use crate::formats::{FileKind, write_clip};
 use crate::style::classes::BodyClass;
