@@ -27,7 +27,7 @@ use crossbeam_channel::{Receiver, SendTimeoutError, Sender, TrySendError, bounde
 use serde::{Deserialize, Serialize};
 use std::io::IsTerminal;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed};
 use std::time::{Duration, Instant};
 
 /// `[stream]`: what the pipeline runs (the source) and how: pacing, trimming, queues,
@@ -339,122 +339,49 @@ pub fn run(
     let mut raw_writer = options.raw_writer.take();
     let mut output_writer = options.output_writer.take();
     let controls = options.controls.take();
+    let flush = Flush {
+        frames: latency_frames,
+        rate_hz: nominal_rate_hz,
+    };
 
     let (capture_result, process_result, sink_result) = std::thread::scope(|scope| {
-        let t = &telemetry;
-        let stop = &stop;
+        let shared = Shared {
+            stop: &stop,
+            telemetry: &telemetry,
+            live,
+        };
         let capture = {
-            let (tx, oldest, pool_tx, pool_rx) =
-                (cap_tx, proc_rx.clone(), pool_tx.clone(), pool_rx);
+            let out = Outlet {
+                tx: cap_tx,
+                oldest: proc_rx.clone(),
+                pool: pool_tx.clone(),
+            };
             let raw_writer = &mut raw_writer;
             std::thread::Builder::new()
                 .name("moodcast-capture".into())
-                .spawn_scoped(scope, move || -> Result<(), PipelineError> {
-                    loop {
-                        let mut frame = pool_rx.try_recv().unwrap_or_default();
-                        match source.next_frame_into(stop, &mut frame) {
-                            Ok(true) => {}
-                            Ok(false) => return Ok(()),
-                            Err(e) => return Err(e.into()),
-                        }
-                        frame.captured = Some(CaptureStamp::now());
-                        t.captured.fetch_add(1, Relaxed);
-                        if let Some(w) = raw_writer.as_mut() {
-                            w(&frame)?;
-                        }
-                        if !push(
-                            frame,
-                            &tx,
-                            &oldest,
-                            live,
-                            &t.dropped_capture,
-                            &pool_tx,
-                            stop,
-                        ) {
-                            return Ok(());
-                        }
-                    }
+                .spawn_scoped(scope, move || {
+                    capture_loop(source.as_mut(), raw_writer, &pool_rx, &out, shared)
                 })
                 .expect("spawning the capture thread")
         };
         let process = {
-            let (rx, tx, oldest, pool_tx) = (proc_rx, proc_tx, sink_rx.clone(), pool_tx.clone());
+            let out = Outlet {
+                tx: proc_tx,
+                oldest: sink_rx.clone(),
+                pool: pool_tx.clone(),
+            };
             let stage = &mut stage;
             std::thread::Builder::new()
                 .name("moodcast-process".into())
                 .spawn_scoped(scope, move || {
-                    // The label shows the intensity to 2 decimals: it is rewritten (in
-                    // place, no allocation once long enough) only when that changes.
-                    let mut last_style: Option<(Option<Arc<str>>, i32)> = None;
-                    let mut incoming = rx.iter();
-                    // (time, seq) of the last frame from the source.
-                    let mut last_in: Option<(i64, u64)> = None;
-                    let mut flushed = 0usize;
-                    loop {
-                        let mut frame = match incoming.next() {
-                            Some(f) => {
-                                last_in = Some((f.time_us, f.seq));
-                                f
-                            }
-                            // The source has ended (and was not stopped): the stage shows
-                            // the motion of d frames ago, so run it on d empty frames, one
-                            // period apart, for the last d frames of motion to leave too.
-                            None => match last_in {
-                                Some((time_us, seq))
-                                    if flushed < latency_frames
-                                        && nominal_rate_hz > 0.0
-                                        && !stop.load(Relaxed) =>
-                                {
-                                    flushed += 1;
-                                    t.flushed.fetch_add(1, Relaxed);
-                                    Frame {
-                                        time_us: time_us
-                                            + (flushed as f64 * 1e6 / nominal_rate_hz).round()
-                                                as i64,
-                                        seq: seq + flushed as u64,
-                                        captured: Some(CaptureStamp::now()),
-                                        ..Frame::default()
-                                    }
-                                }
-                                _ => break,
-                            },
-                        };
-                        if let Some(c) = &controls {
-                            while let Ok(cmd) = c.try_recv() {
-                                stage.control(&cmd);
-                            }
-                        }
-                        let t0 = Instant::now();
-                        stage.process(&mut frame);
-                        t.process_time.record(t0.elapsed());
-                        t.processed.fetch_add(1, Relaxed);
-                        let style = (
-                            frame.style.emotion.clone(),
-                            (frame.style.intensity * 100.0).round() as i32,
-                        );
-                        if last_style.as_ref() != Some(&style) {
-                            if let Ok(mut s) = t.style_label.lock() {
-                                use std::fmt::Write;
-                                s.clear();
-                                let _ = match &style.0 {
-                                    Some(e) => write!(s, "{e} {:.2}", style.1 as f32 / 100.0),
-                                    None => s.write_str(&stage.describe()),
-                                };
-                            }
-                            last_style = Some(style);
-                        }
-                        if !push(
-                            frame,
-                            &tx,
-                            &oldest,
-                            live,
-                            &t.dropped_process,
-                            &pool_tx,
-                            stop,
-                        ) {
-                            break;
-                        }
-                    }
+                    process_loop(
+                        stage.as_mut(),
+                        &proc_rx,
+                        controls.as_ref(),
+                        &out,
+                        flush,
+                        shared,
+                    )
                 })
                 .expect("spawning the process thread")
         };
@@ -468,26 +395,11 @@ pub fn run(
             std::thread::Builder::new()
                 .name("moodcast-sink".into())
                 .spawn_scoped(scope, move || -> Result<(), PipelineError> {
-                    let result = (|| {
-                        for frame in rx.iter() {
-                            for s in sinks.iter_mut() {
-                                s.send(&frame, skeleton);
-                            }
-                            if let Some(c) = frame.captured {
-                                t.latency.record(c.instant.elapsed());
-                            }
-                            t.note_bodies(frame.bodies.len());
-                            t.sent.fetch_add(1, Relaxed);
-                            if let Some(w) = output_writer.as_mut() {
-                                w(&frame)?;
-                            }
-                            let _ = pool_tx.try_send(frame);
-                        }
-                        Ok(())
-                    })();
+                    let t = shared.telemetry;
+                    let result = sink_loop(&rx, sinks, skeleton, output_writer, &pool_tx, t);
                     done.store(true, Relaxed);
                     if result.is_err() {
-                        stop.store(true, Relaxed);
+                        shared.stop.store(true, Relaxed);
                     }
                     // The calling thread waits in `park_timeout`: wake it now.
                     caller.unpark();
@@ -497,38 +409,12 @@ pub fn run(
         };
 
         // The calling thread prints the status line until the sinks are done.
-        let tty = std::io::stderr().is_terminal();
         let delay_ms = if nominal_rate_hz > 0.0 {
             latency_frames as f64 * 1e3 / nominal_rate_hz
         } else {
             0.0
         };
-        let mut last_status = Instant::now();
-        let mut last_sent = 0u64;
-        let mut printed = false;
-        while !sinks_done.load(Relaxed) {
-            // Woken early by the sink thread when it ends (spurious wake-ups only mean
-            // one more look at the flag).
-            std::thread::park_timeout(Duration::from_millis(20));
-            if let Some(every) = options.status_interval
-                && last_status.elapsed() >= every
-            {
-                let snap = t.snapshot();
-                let rate = (snap.sent - last_sent) as f64 / last_status.elapsed().as_secs_f64();
-                last_sent = snap.sent;
-                last_status = Instant::now();
-                let line = status_line(&snap, rate, delay_ms, &t.style());
-                if tty {
-                    eprint!("\r\x1b[2K{line}");
-                    printed = true;
-                } else {
-                    eprintln!("{line}");
-                }
-            }
-        }
-        if printed {
-            eprintln!();
-        }
+        print_status(&sinks_done, options.status_interval, delay_ms, &telemetry);
         (
             capture
                 .join()
@@ -558,6 +444,236 @@ pub fn run(
             .collect(),
         interrupted: stop.load(Relaxed),
     })
+}
+
+/// What every pipeline thread reads: the stop flag, the counters, and whether the source
+/// is live (a full queue drops its oldest frame) or not (the producer waits).
+#[derive(Clone, Copy)]
+struct Shared<'a> {
+    stop: &'a AtomicBool,
+    telemetry: &'a Telemetry,
+    live: bool,
+}
+
+/// The sending end of one queue, with what [`push`] needs to make room in it: its
+/// receiving end (to take the oldest frame from) and the pool dropped frames go back to.
+/// Owned by the producing thread: when that thread ends, the queue disconnects.
+struct Outlet {
+    tx: Sender<Frame>,
+    oldest: Receiver<Frame>,
+    pool: Sender<Frame>,
+}
+
+impl Outlet {
+    /// Queues `frame` (see [`push`]), counting drops in `dropped`; false when the
+    /// pipeline is ending.
+    fn push(&self, frame: Frame, shared: Shared<'_>, dropped: &AtomicU64) -> bool {
+        push(
+            frame,
+            &self.tx,
+            &self.oldest,
+            shared.live,
+            dropped,
+            &self.pool,
+            shared.stop,
+        )
+    }
+}
+
+/// How many empty frames the process thread runs the stage on once the source has ended
+/// by itself (the stage's delay, frames), and their rate (the source's nominal rate, Hz).
+#[derive(Clone, Copy)]
+struct Flush {
+    frames: usize,
+    rate_hz: f64,
+}
+
+/// The capture thread: reads frames from `source` (recycled from `pool` when possible),
+/// stamps and counts them, writes them raw, and queues them, until the source ends, fails
+/// or the pipeline stops.
+fn capture_loop(
+    source: &mut dyn Source,
+    raw_writer: &mut Option<FrameHook>,
+    pool: &Receiver<Frame>,
+    out: &Outlet,
+    shared: Shared<'_>,
+) -> Result<(), PipelineError> {
+    let t = shared.telemetry;
+    loop {
+        let mut frame = pool.try_recv().unwrap_or_default();
+        match source.next_frame_into(shared.stop, &mut frame) {
+            Ok(true) => {}
+            Ok(false) => return Ok(()),
+            Err(e) => return Err(e.into()),
+        }
+        frame.captured = Some(CaptureStamp::now());
+        t.captured.fetch_add(1, Relaxed);
+        if let Some(w) = raw_writer.as_mut() {
+            w(&frame)?;
+        }
+        if !out.push(frame, shared, &t.dropped_capture) {
+            return Ok(());
+        }
+    }
+}
+
+/// The process thread: applies the pending control commands and the stage to each frame
+/// from `rx`, keeps the telemetry's style label current, and queues the frame on; after a
+/// source that ended by itself, flushes the stage's delay with empty frames.
+fn process_loop(
+    stage: &mut dyn Stage,
+    rx: &Receiver<Frame>,
+    controls: Option<&Receiver<ControlCommand>>,
+    out: &Outlet,
+    flush: Flush,
+    shared: Shared<'_>,
+) {
+    let t = shared.telemetry;
+    // The label shows the intensity to 2 decimals: it is rewritten (in place, no
+    // allocation once long enough) only when that changes.
+    let mut last_style: Option<(Option<Arc<str>>, i32)> = None;
+    let mut incoming = rx.iter();
+    // (time, seq) of the last frame from the source.
+    let mut last_in: Option<(i64, u64)> = None;
+    let mut flushed = 0usize;
+    loop {
+        let mut frame = match incoming.next() {
+            Some(f) => {
+                last_in = Some((f.time_us, f.seq));
+                f
+            }
+            None => match flush_frame(last_in, &mut flushed, flush, shared) {
+                Some(f) => f,
+                None => break,
+            },
+        };
+        if let Some(c) = controls {
+            while let Ok(cmd) = c.try_recv() {
+                stage.control(&cmd);
+            }
+        }
+        let t0 = Instant::now();
+        stage.process(&mut frame);
+        t.process_time.record(t0.elapsed());
+        t.processed.fetch_add(1, Relaxed);
+        update_style_label(&frame, &mut last_style, stage, t);
+        if !out.push(frame, shared, &t.dropped_process) {
+            break;
+        }
+    }
+}
+
+/// The next empty frame to flush the stage with, or `None` when done. The source has
+/// ended (and was not stopped): the stage shows the motion of d frames ago, so it runs on
+/// d empty frames, one period apart, for the last d frames of motion to leave too.
+/// `last_in` is the (time, seq) of the source's last frame; `flushed` counts the flushes.
+fn flush_frame(
+    last_in: Option<(i64, u64)>,
+    flushed: &mut usize,
+    flush: Flush,
+    shared: Shared<'_>,
+) -> Option<Frame> {
+    match last_in {
+        Some((time_us, seq))
+            if *flushed < flush.frames && flush.rate_hz > 0.0 && !shared.stop.load(Relaxed) =>
+        {
+            *flushed += 1;
+            shared.telemetry.flushed.fetch_add(1, Relaxed);
+            Some(Frame {
+                time_us: time_us + (*flushed as f64 * 1e6 / flush.rate_hz).round() as i64,
+                seq: seq + *flushed as u64,
+                captured: Some(CaptureStamp::now()),
+                ..Frame::default()
+            })
+        }
+        _ => None,
+    }
+}
+
+/// Rewrites the telemetry's style label ("angry 0.80", else the stage's description)
+/// when the frame's emotion or intensity (to 2 decimals) differs from `last_style`.
+fn update_style_label(
+    frame: &Frame,
+    last_style: &mut Option<(Option<Arc<str>>, i32)>,
+    stage: &dyn Stage,
+    t: &Telemetry,
+) {
+    let style = (
+        frame.style.emotion.clone(),
+        (frame.style.intensity * 100.0).round() as i32,
+    );
+    if last_style.as_ref() != Some(&style) {
+        if let Ok(mut s) = t.style_label.lock() {
+            use std::fmt::Write;
+            s.clear();
+            let _ = match &style.0 {
+                Some(e) => write!(s, "{e} {:.2}", style.1 as f32 / 100.0),
+                None => s.write_str(&stage.describe()),
+            };
+        }
+        *last_style = Some(style);
+    }
+}
+
+/// The sink thread's work: sends each frame from `rx` to every sink, records latency and
+/// counts, writes it as sent, and recycles it to `pool`; until the queue disconnects or
+/// the writer fails.
+fn sink_loop(
+    rx: &Receiver<Frame>,
+    sinks: &mut [Box<dyn Sink>],
+    skeleton: &Skeleton,
+    output_writer: &mut Option<FrameHook>,
+    pool: &Sender<Frame>,
+    t: &Telemetry,
+) -> Result<(), PipelineError> {
+    for frame in rx.iter() {
+        for s in sinks.iter_mut() {
+            s.send(&frame, skeleton);
+        }
+        if let Some(c) = frame.captured {
+            t.latency.record(c.instant.elapsed());
+        }
+        t.note_bodies(frame.bodies.len());
+        t.sent.fetch_add(1, Relaxed);
+        if let Some(w) = output_writer.as_mut() {
+            w(&frame)?;
+        }
+        let _ = pool.try_send(frame);
+    }
+    Ok(())
+}
+
+/// Prints the status line on stderr every `interval` (`None`: never; in place on a
+/// terminal, one line each otherwise) until `done` is set, `delay_ms` being the stage's
+/// delay, ms. Woken early by the sink thread when it ends.
+fn print_status(done: &AtomicBool, interval: Option<Duration>, delay_ms: f64, t: &Telemetry) {
+    let tty = std::io::stderr().is_terminal();
+    let mut last_status = Instant::now();
+    let mut last_sent = 0u64;
+    let mut printed = false;
+    while !done.load(Relaxed) {
+        // Woken early by the sink thread when it ends (spurious wake-ups only mean one
+        // more look at the flag).
+        std::thread::park_timeout(Duration::from_millis(20));
+        if let Some(every) = interval
+            && last_status.elapsed() >= every
+        {
+            let snap = t.snapshot();
+            let rate = (snap.sent - last_sent) as f64 / last_status.elapsed().as_secs_f64();
+            last_sent = snap.sent;
+            last_status = Instant::now();
+            let line = status_line(&snap, rate, delay_ms, &t.style());
+            if tty {
+                eprint!("\r\x1b[2K{line}");
+                printed = true;
+            } else {
+                eprintln!("{line}");
+            }
+        }
+    }
+    if printed {
+        eprintln!();
+    }
 }
 
 /// One status line: frames, rate, bodies, drops (capture -> process + process -> send),
