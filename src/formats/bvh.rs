@@ -474,7 +474,23 @@ impl<'a> Parser<'a, '_> {
         })
     }
 
+    /// The whole file: the hierarchy, the frame count, the frame time, the frame rows.
     fn file(mut self) -> Result<BvhFile, FormatError> {
+        let (joints, channel_count) = self.hierarchy()?;
+        let declared = self.frame_count()?;
+        let (frame_time_s, time_line) = self.frame_time()?;
+        let motion = self.motion(declared, channel_count, time_line)?;
+        Ok(BvhFile {
+            joints,
+            channel_count,
+            frame_time_s,
+            motion,
+        })
+    }
+
+    /// `HIERARCHY`, then each ROOT up to `MOTION`: the joints (names checked unique) and
+    /// the total channel count.
+    fn hierarchy(&mut self) -> Result<(Vec<BvhJoint>, usize), FormatError> {
         match self.lex.next() {
             None => {
                 return Err(self.err(1, "empty file: expected a BVH file starting with HIERARCHY"));
@@ -518,7 +534,11 @@ impl<'a> Parser<'a, '_> {
             }
         }
 
-        // Frames: N
+        Ok((joints, channel_count))
+    }
+
+    /// `Frames: N` (also `Frames:N`, `Frames : N`): the declared frame count.
+    fn frame_count(&mut self) -> Result<usize, FormatError> {
         let (line, tok) = self.next("Frames:")?;
         let count_tok = if tok.eq_ignore_ascii_case("Frames:") {
             self.next("the frame count after Frames:")?.1
@@ -539,7 +559,7 @@ impl<'a> Parser<'a, '_> {
                 format!("expected 'Frames:' after MOTION, found '{}'", show(tok)),
             ));
         };
-        let declared: usize = count_tok.parse().map_err(|_| {
+        count_tok.parse().map_err(|_| {
             self.err(
                 self.lex.line,
                 format!(
@@ -547,9 +567,12 @@ impl<'a> Parser<'a, '_> {
                     show(count_tok)
                 ),
             )
-        })?;
+        })
+    }
 
-        // Frame Time: t
+    /// `Frame Time: t` (also `Frame Time:t`): the frame time, seconds (> 0), and the line
+    /// it ends on (nothing else may follow on it).
+    fn frame_time(&mut self) -> Result<(f64, usize), FormatError> {
         let (line, tok) = self.next("Frame Time:")?;
         if !tok.eq_ignore_ascii_case("Frame") {
             return Err(self.err(
@@ -593,8 +616,17 @@ impl<'a> Parser<'a, '_> {
                 "unexpected text after Frame Time: (frame rows start on the next line)",
             ));
         }
+        Ok((frame_time_s, time_line))
+    }
 
-        // Frame rows: one frame per line, channel_count values each.
+    /// The frame rows after the frame time (at `time_line`): one frame per line,
+    /// `channel_count` values each, exactly `declared` rows; the values, row after row.
+    fn motion(
+        self,
+        declared: usize,
+        channel_count: usize,
+        time_line: usize,
+    ) -> Result<Vec<f64>, FormatError> {
         let label = self.label;
         // Every value takes at least two bytes: never reserve more than the text can hold.
         let capacity = declared
@@ -664,12 +696,7 @@ impl<'a> Parser<'a, '_> {
                 ),
             ));
         }
-        Ok(BvhFile {
-            joints,
-            channel_count,
-            frame_time_s,
-            motion,
-        })
+        Ok(motion)
     }
 
     /// Parses a ROOT or JOINT (its keyword already read at `line`) and everything inside
