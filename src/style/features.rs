@@ -356,135 +356,216 @@ fn mean_of(values: &[Option<f64>]) -> Option<f64> {
     (!present.is_empty()).then(|| present.iter().sum::<f64>() / present.len() as f64)
 }
 
-/// The cues of body `body_id` of `clip`.
-pub fn compute_body(clip: &Clip, body_id: u32) -> Result<Features, FeatureError> {
-    let sk = &clip.skeleton;
-    let name = || clip.source.clone();
-    // The usable frames: (time s, body).
-    let mut samples: Vec<(f64, &Body)> = Vec::new();
-    for (fi, frame) in clip.frames.iter().enumerate() {
-        let Some(body) = frame.body(body_id) else {
-            continue;
-        };
-        if body.joints.len() != sk.len() {
-            return Err(FeatureError::BadBody {
+/// The usable frames of one body of a clip, with what every cue reads of them.
+struct Track<'a> {
+    sk: &'a Skeleton,
+    /// (time s, body) of each usable frame, in clip order.
+    samples: Vec<(f64, &'a Body)>,
+    /// The body-local frame of each sample (`None` when it cannot be built).
+    frames: Vec<Option<BodyFrame>>,
+    /// The pelvis of each sample, world metres.
+    pelvis: Vec<Option<DVec3>>,
+}
+
+impl<'a> Track<'a> {
+    /// The frames of `clip` that hold body `body_id`; an error for a body of the wrong
+    /// joint count or with a non-finite position, or with fewer than 2 such frames.
+    fn new(clip: &'a Clip, body_id: u32) -> Result<Track<'a>, FeatureError> {
+        let sk = &clip.skeleton;
+        let name = || clip.source.clone();
+        let mut samples: Vec<(f64, &Body)> = Vec::new();
+        for (fi, frame) in clip.frames.iter().enumerate() {
+            let Some(body) = frame.body(body_id) else {
+                continue;
+            };
+            if body.joints.len() != sk.len() {
+                return Err(FeatureError::BadBody {
+                    clip: name(),
+                    frame: fi,
+                    found: body.joints.len(),
+                    expected: sk.len(),
+                });
+            }
+            if let Some((j, jt)) = body
+                .joints
+                .iter()
+                .enumerate()
+                .find(|(_, jt)| !jt.position.is_finite())
+            {
+                return Err(FeatureError::NonFinite {
+                    clip: name(),
+                    frame: fi,
+                    joint: sk.joints()[j].name.clone(),
+                    value: format!("{}", jt.position),
+                });
+            }
+            samples.push((frame.time_s(), body));
+        }
+        if samples.len() < 2 {
+            return Err(FeatureError::TooShort {
                 clip: name(),
-                frame: fi,
-                found: body.joints.len(),
-                expected: sk.len(),
+                body: body_id,
+                frames: samples.len(),
             });
         }
-        if let Some((j, jt)) = body
-            .joints
+        let frames = samples
             .iter()
-            .enumerate()
-            .find(|(_, jt)| !jt.position.is_finite())
-        {
-            return Err(FeatureError::NonFinite {
-                clip: name(),
-                frame: fi,
-                joint: sk.joints()[j].name.clone(),
-                value: format!("{}", jt.position),
-            });
-        }
-        samples.push((frame.time_s(), body));
+            .map(|(_, b)| BodyFrame::from_body(sk, b))
+            .collect();
+        let pelvis = samples
+            .iter()
+            .map(|(_, b)| BodyFrame::pelvis(sk, b))
+            .collect();
+        Ok(Track {
+            sk,
+            samples,
+            frames,
+            pelvis,
+        })
     }
-    if samples.len() < 2 {
-        return Err(FeatureError::TooShort {
-            clip: name(),
-            body: body_id,
-            frames: samples.len(),
-        });
-    }
-    let tracked = |body: &Body, j: Option<usize>| -> Option<DVec3> {
+
+    /// Joint `j` of `body`, world metres, unless absent or not tracked.
+    fn tracked(body: &Body, j: Option<usize>) -> Option<DVec3> {
         let jt = body.joints.get(j?)?;
         (jt.state != TrackingState::NotTracked).then_some(jt.position)
-    };
-    let frames: Vec<Option<BodyFrame>> = samples
-        .iter()
-        .map(|(_, b)| BodyFrame::from_body(sk, b))
-        .collect();
-    let pelvis: Vec<Option<DVec3>> = samples
-        .iter()
-        .map(|(_, b)| BodyFrame::pelvis(sk, b))
-        .collect();
-    let local = |i: usize, j: Option<usize>| -> Option<DVec3> {
-        Some(frames[i]?.to_local(tracked(samples[i].1, j)?))
-    };
-    let dt = |i: usize| -> Option<f64> {
-        let d = samples[i + 1].0 - samples[i].0;
-        (d > 0.0 && d <= MAX_GAP_S).then_some(d)
-    };
+    }
 
-    // Walking speed.
+    /// Joint `j` of sample `i` in the body-local frame, metres.
+    fn local(&self, i: usize, j: Option<usize>) -> Option<DVec3> {
+        Some(self.frames[i]?.to_local(Self::tracked(self.samples[i].1, j)?))
+    }
+
+    /// Seconds from sample `i` to the next, unless not positive or a gap (> MAX_GAP_S).
+    fn dt(&self, i: usize) -> Option<f64> {
+        let d = self.samples[i + 1].0 - self.samples[i].0;
+        (d > 0.0 && d <= MAX_GAP_S).then_some(d)
+    }
+}
+
+/// The cues of body `body_id` of `clip`.
+pub fn compute_body(clip: &Clip, body_id: u32) -> Result<Features, FeatureError> {
+    let track = Track::new(clip, body_id)?;
+    let samples = &track.samples;
+    let arms = [Arm::of(track.sk, true), Arm::of(track.sk, false)];
+    let mut hands = HandMeans::default();
+    let [left, right] = arms.map(|arm| arm_cues(&track, &arm, &mut hands));
+    let both = |cue: fn(&ArmCues) -> Option<f64>| mean_of(&[cue(&left), cue(&right)]);
+    let (head_tilt, trunk_tilt) = head_and_trunk(&track);
+    Ok(Features {
+        source: clip.source.clone(),
+        frames: samples.len(),
+        duration_s: samples[samples.len() - 1].0 - samples[0].0,
+        walking_speed_m_s: walking_speed(&track),
+        elbow_angle_mean_deg: both(|a| a.angle_mean),
+        elbow_angle_range_deg: both(|a| a.angle_range),
+        elbow_extension_velocity_deg_s: both(|a| a.extension_velocity),
+        wrist_speed_m_s: both(|a| a.wrist_speed),
+        head_inclination_deg: head_tilt,
+        trunk_inclination_deg: trunk_tilt,
+        hand_spread_m: hands.spread.get(),
+        hand_reach_m: hands.reach.get(),
+        hand_height_m: hands.height.get(),
+        pelvis_bounce_m: pelvis_bounce(&track),
+    })
+}
+
+/// Walking speed: the mean horizontal speed of the pelvis, m/s.
+fn walking_speed(track: &Track<'_>) -> Option<f64> {
+    let pelvis = &track.pelvis;
     let mut speed = Mean::default();
-    for i in 0..samples.len() - 1 {
-        if let (Some(a), Some(b), Some(d)) = (pelvis[i], pelvis[i + 1], dt(i)) {
+    for i in 0..track.samples.len() - 1 {
+        if let (Some(a), Some(b), Some(d)) = (pelvis[i], pelvis[i + 1], track.dt(i)) {
             let v = b - a;
             speed.add((v.x * v.x + v.z * v.z).sqrt() / d);
         }
     }
+    speed.get()
+}
 
-    // Arms.
-    let arms = [Arm::of(sk, true), Arm::of(sk, false)];
-    let (mut angle_mean, mut angle_range, mut ext_vel, mut wrist_speed) =
-        ([None; 2], [None; 2], [None; 2], [None; 2]);
-    let (mut spread, mut reach, mut height) = (Mean::default(), Mean::default(), Mean::default());
-    for (side, arm) in arms.iter().enumerate() {
-        let angles: Vec<Option<f64>> = samples
-            .iter()
-            .map(|(_, b)| {
-                let s = tracked(b, arm.shoulder)?;
-                let e = tracked(b, arm.elbow)?;
-                let w = tracked(b, arm.wrist)?;
-                let (u, f) = (s - e, w - e);
-                (u.length() > 1e-9 && f.length() > 1e-9).then(|| u.angle_between(f).to_degrees())
-            })
-            .collect();
-        let mut m = Mean::default();
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for a in angles.iter().flatten() {
-            m.add(*a);
-            lo = lo.min(*a);
-            hi = hi.max(*a);
-        }
-        angle_mean[side] = m.get();
-        angle_range[side] = m.get().map(|_| hi - lo);
-        let mut ext = Mean::default();
-        let mut any_rate = false;
-        for i in 0..samples.len() - 1 {
-            if let (Some(a), Some(b), Some(d)) = (angles[i], angles[i + 1], dt(i)) {
-                any_rate = true;
-                if b > a {
-                    ext.add((b - a) / d);
-                }
-            }
-        }
-        ext_vel[side] = ext.get().or(any_rate.then_some(0.0));
-        let mut ws = Mean::default();
-        for i in 0..samples.len() - 1 {
-            if let (Some(a), Some(b), Some(d)) =
-                (local(i, arm.wrist), local(i + 1, arm.wrist), dt(i))
-            {
-                ws.add(a.distance(b) / d);
-            }
-        }
-        wrist_speed[side] = ws.get();
-        for i in 0..samples.len() {
-            if let Some(h) = local(i, arm.wrist) {
-                spread.add(h.x.abs());
-                reach.add(-h.z);
-                if let (Some(p), Some(bf)) = (pelvis[i], frames[i]) {
-                    height.add(h.y - bf.to_local(p).y);
-                }
+/// The cues of one arm (each `None` when the arm's joints are missing).
+struct ArmCues {
+    /// Mean elbow angle, degrees.
+    angle_mean: Option<f64>,
+    /// Range of the elbow angle, degrees.
+    angle_range: Option<f64>,
+    /// Mean elbow extension velocity, degrees/s (0 when it only bends).
+    extension_velocity: Option<f64>,
+    /// Mean wrist speed in the body-local frame, m/s.
+    wrist_speed: Option<f64>,
+}
+
+/// The hand cues, over both arms' samples: sideways spread, forward reach, height above
+/// the pelvis, body-local metres.
+#[derive(Default)]
+struct HandMeans {
+    spread: Mean,
+    reach: Mean,
+    height: Mean,
+}
+
+/// The cues of `arm`; adds its hand's samples to `hands`.
+fn arm_cues(track: &Track<'_>, arm: &Arm, hands: &mut HandMeans) -> ArmCues {
+    let samples = &track.samples;
+    let angles: Vec<Option<f64>> = samples
+        .iter()
+        .map(|(_, b)| {
+            let s = Track::tracked(b, arm.shoulder)?;
+            let e = Track::tracked(b, arm.elbow)?;
+            let w = Track::tracked(b, arm.wrist)?;
+            let (u, f) = (s - e, w - e);
+            (u.length() > 1e-9 && f.length() > 1e-9).then(|| u.angle_between(f).to_degrees())
+        })
+        .collect();
+    let mut m = Mean::default();
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for a in angles.iter().flatten() {
+        m.add(*a);
+        lo = lo.min(*a);
+        hi = hi.max(*a);
+    }
+    let mut ext = Mean::default();
+    let mut any_rate = false;
+    for i in 0..samples.len() - 1 {
+        if let (Some(a), Some(b), Some(d)) = (angles[i], angles[i + 1], track.dt(i)) {
+            any_rate = true;
+            if b > a {
+                ext.add((b - a) / d);
             }
         }
     }
+    let mut ws = Mean::default();
+    for i in 0..samples.len() - 1 {
+        if let (Some(a), Some(b), Some(d)) = (
+            track.local(i, arm.wrist),
+            track.local(i + 1, arm.wrist),
+            track.dt(i),
+        ) {
+            ws.add(a.distance(b) / d);
+        }
+    }
+    for i in 0..samples.len() {
+        if let Some(h) = track.local(i, arm.wrist) {
+            hands.spread.add(h.x.abs());
+            hands.reach.add(-h.z);
+            if let (Some(p), Some(bf)) = (track.pelvis[i], track.frames[i]) {
+                hands.height.add(h.y - bf.to_local(p).y);
+            }
+        }
+    }
+    ArmCues {
+        angle_mean: m.get(),
+        angle_range: m.get().map(|_| hi - lo),
+        extension_velocity: ext.get().or(any_rate.then_some(0.0)),
+        wrist_speed: ws.get(),
+    }
+}
 
-    // Head and trunk.
+/// Head and trunk inclination, degrees (forward positive): the mean tilt of the head
+/// segment and of pelvis to shoulders in the body-local frame.
+fn head_and_trunk(track: &Track<'_>) -> (Option<f64>, Option<f64>) {
     use KinectJoint::*;
     // The head segment: the first of these with both joints and a length.
-    let k = |j| moving_joint(sk, j);
+    let k = |j| moving_joint(track.sk, j);
     let head_segments = [
         (k(Neck), k(Head)),
         (k(SpineShoulder), k(Head)),
@@ -493,28 +574,34 @@ pub fn compute_body(clip: &Clip, body_id: u32) -> Result<Features, FeatureError>
     let shoulders = k(SpineShoulder).or_else(|| k(Neck));
     let tilt = |v: DVec3| (-v.z).atan2(v.y).to_degrees();
     let (mut head_tilt, mut trunk_tilt) = (Mean::default(), Mean::default());
-    for i in 0..samples.len() {
+    for i in 0..track.samples.len() {
         if let Some(v) = head_segments.iter().find_map(|&(from, to)| {
-            let v = local(i, to)? - local(i, from)?;
+            let v = track.local(i, to)? - track.local(i, from)?;
             (v.length() > MIN_SEGMENT_M).then_some(v)
         }) {
             head_tilt.add(tilt(v));
         }
-        if let (Some(p), Some(bf), Some(s)) = (pelvis[i], frames[i], local(i, shoulders)) {
+        if let (Some(p), Some(bf), Some(s)) =
+            (track.pelvis[i], track.frames[i], track.local(i, shoulders))
+        {
             let v = s - bf.to_local(p);
             if v.length() > MIN_SEGMENT_M {
                 trunk_tilt.add(tilt(v));
             }
         }
     }
+    (head_tilt.get(), trunk_tilt.get())
+}
 
-    // Pelvis bounce: height about its centred 1 s moving mean.
-    let heights: Vec<(f64, f64)> = samples
+/// Pelvis bounce: the RMS of the pelvis height about its centred 1 s moving mean, metres.
+fn pelvis_bounce(track: &Track<'_>) -> Option<f64> {
+    let heights: Vec<(f64, f64)> = track
+        .samples
         .iter()
-        .zip(&pelvis)
+        .zip(&track.pelvis)
         .filter_map(|((t, _), p)| p.map(|p| (*t, p.y)))
         .collect();
-    let bounce = (heights.len() >= 2).then(|| {
+    (heights.len() >= 2).then(|| {
         let mut sum_sq = 0.0;
         let (mut lo, mut hi, mut acc) = (0usize, 0usize, 0.0);
         for &(t, y) in &heights {
@@ -530,23 +617,6 @@ pub fn compute_body(clip: &Clip, body_id: u32) -> Result<Features, FeatureError>
             sum_sq += (y - mean) * (y - mean);
         }
         (sum_sq / heights.len() as f64).sqrt()
-    });
-
-    Ok(Features {
-        source: clip.source.clone(),
-        frames: samples.len(),
-        duration_s: samples[samples.len() - 1].0 - samples[0].0,
-        walking_speed_m_s: speed.get(),
-        elbow_angle_mean_deg: mean_of(&angle_mean),
-        elbow_angle_range_deg: mean_of(&angle_range),
-        elbow_extension_velocity_deg_s: mean_of(&ext_vel),
-        wrist_speed_m_s: mean_of(&wrist_speed),
-        head_inclination_deg: head_tilt.get(),
-        trunk_inclination_deg: trunk_tilt.get(),
-        hand_spread_m: spread.get(),
-        hand_reach_m: reach.get(),
-        hand_height_m: height.get(),
-        pelvis_bounce_m: bounce,
     })
 }
 
