@@ -3,6 +3,7 @@
 
 use crate::config::Config;
 use crate::formats::read_clip;
+use crate::skeleton::Clip;
 use crate::style::model::StyleModel;
 use crate::style::stream::StreamOptions;
 use crate::style::stream::fidelity::{ClassChoice, FidelitySums, measure_clip};
@@ -109,79 +110,24 @@ struct Row {
 }
 
 pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
-    let mut base = StreamOptions::from_config(&config.style, &config.filter)?;
-    base.filter = None;
-    base.class = args.class;
-    if let Some(g) = args.max_gain {
-        anyhow::ensure!(
-            g == 0.0 || (g.is_finite() && g >= 1.0),
-            "--max-gain {g}: expected 0 (no limit) or a factor >= 1"
-        );
-        base.max_gain = g;
-    }
+    let base = stream_options(&args, config)?;
     let transfer = TransferOptions {
         class: args.class,
         ..TransferOptions::default()
     };
-    if let Some(w) = args.window {
-        base.window_s = w;
-    }
-    if let Some(m) = &args.mode {
-        base.mode = m
-            .parse::<TransferMode>()
-            .map_err(|e| anyhow::anyhow!("--mode: {e}"))?;
-    }
-    if let Some(a) = args.intensity {
-        anyhow::ensure!(
-            a.is_finite() && a > 0.0 && a <= 2.0,
-            "--intensity {a}: expected a number in (0, 2]"
-        );
-        base.intensity = a;
-    } else if base.intensity == 0.0 {
-        base.intensity = 1.0;
-    }
     let choice = if args.live_class || args.class.is_some() {
         ClassChoice::Stream
     } else {
         ClassChoice::Offline
     };
-    let windows: Vec<AnalysisWindow> = if args.analysis_window.is_empty() {
-        vec![base.analysis_window]
-    } else if args.analysis_window.iter().any(|w| w == "all") {
-        AnalysisWindow::ALL.to_vec()
-    } else {
-        args.analysis_window
-            .iter()
-            .map(|w| {
-                w.parse::<AnalysisWindow>()
-                    .map_err(|e| anyhow::anyhow!("--analysis-window: {e}"))
-            })
-            .collect::<anyhow::Result<_>>()?
-    };
+    let windows = analysis_windows(&args, &base)?;
     let emotions = if args.emotion.is_empty() {
         vec!["angry".to_string(), "happy".to_string(), "sad".to_string()]
     } else {
         args.emotion.clone()
     };
-    let mut models = Vec::new();
-    for e in &emotions {
-        models.push((
-            e.clone(),
-            StyleModel::resolve(e).with_context(|| format!("--emotion {e}"))?,
-        ));
-    }
-    let clips = if args.clips.is_empty() {
-        default_clips()
-    } else {
-        args.clips.clone()
-    };
-    anyhow::ensure!(!clips.is_empty(), "no clips to measure: give clip files");
-    let mut loaded = Vec::new();
-    for p in &clips {
-        let (clip, _) = read_clip(p, &Default::default())
-            .with_context(|| format!("reading {}", p.display()))?;
-        loaded.push((p.clone(), clip));
-    }
+    let models = load_models(&emotions)?;
+    let loaded = load_clips(&args)?;
     let mut rows = Vec::new();
     let mut measured: Vec<&Path> = Vec::new();
     let mut window_frames = 0;
@@ -257,11 +203,101 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
         base.intensity
     );
     println!();
+    print_table(&rows);
+    if let Some(p) = &args.json {
+        let text = serde_json::to_string_pretty(&rows).context("encoding the table")?;
+        std::fs::write(p, text + "\n").with_context(|| format!("writing {}", p.display()))?;
+    }
+    Ok(())
+}
+
+/// The streaming options to measure with: the configuration's, changed by the flags
+/// (`--class`, `--max-gain`, `--window`, `--mode`, `--intensity`), without the filter.
+fn stream_options(args: &Args, config: &Config) -> anyhow::Result<StreamOptions> {
+    let mut base = StreamOptions::from_config(&config.style, &config.filter)?;
+    base.filter = None;
+    base.class = args.class;
+    if let Some(g) = args.max_gain {
+        anyhow::ensure!(
+            g == 0.0 || (g.is_finite() && g >= 1.0),
+            "--max-gain {g}: expected 0 (no limit) or a factor >= 1"
+        );
+        base.max_gain = g;
+    }
+    if let Some(w) = args.window {
+        base.window_s = w;
+    }
+    if let Some(m) = &args.mode {
+        base.mode = m
+            .parse::<TransferMode>()
+            .map_err(|e| anyhow::anyhow!("--mode: {e}"))?;
+    }
+    if let Some(a) = args.intensity {
+        anyhow::ensure!(
+            a.is_finite() && a > 0.0 && a <= 2.0,
+            "--intensity {a}: expected a number in (0, 2]"
+        );
+        base.intensity = a;
+    } else if base.intensity == 0.0 {
+        base.intensity = 1.0;
+    }
+    Ok(base)
+}
+
+/// The analysis windows to measure: `--analysis-window` (`all`: every one), else the
+/// configured one.
+fn analysis_windows(args: &Args, base: &StreamOptions) -> anyhow::Result<Vec<AnalysisWindow>> {
+    Ok(if args.analysis_window.is_empty() {
+        vec![base.analysis_window]
+    } else if args.analysis_window.iter().any(|w| w == "all") {
+        AnalysisWindow::ALL.to_vec()
+    } else {
+        args.analysis_window
+            .iter()
+            .map(|w| {
+                w.parse::<AnalysisWindow>()
+                    .map_err(|e| anyhow::anyhow!("--analysis-window: {e}"))
+            })
+            .collect::<anyhow::Result<_>>()?
+    })
+}
+
+/// The style model of each emotion, with its name.
+fn load_models(emotions: &[String]) -> anyhow::Result<Vec<(String, StyleModel)>> {
+    let mut models = Vec::new();
+    for e in emotions {
+        models.push((
+            e.clone(),
+            StyleModel::resolve(e).with_context(|| format!("--emotion {e}"))?,
+        ));
+    }
+    Ok(models)
+}
+
+/// The clips to measure (the given ones, else the default set), read, with their paths.
+fn load_clips(args: &Args) -> anyhow::Result<Vec<(PathBuf, Clip)>> {
+    let clips = if args.clips.is_empty() {
+        default_clips()
+    } else {
+        args.clips.clone()
+    };
+    anyhow::ensure!(!clips.is_empty(), "no clips to measure: give clip files");
+    let mut loaded = Vec::new();
+    for p in &clips {
+        let (clip, _) = read_clip(p, &Default::default())
+            .with_context(|| format!("reading {}", p.display()))?;
+        loaded.push((p.clone(), clip));
+    }
+    Ok(loaded)
+}
+
+/// Prints the pooled rows as a Markdown table on stdout.
+fn print_table(rows: &[Row]) {
     println!(
         "| window | d (frames) | delay (ms) | ‖y_d − y_off‖ / ‖y_off − x‖ | ‖y_d − y_N/2‖ / ‖y_off − x‖ | jerk ratio |"
     );
     println!("|---|---:|---:|---:|---:|---:|");
-    for r in &rows {
+    for r in rows {
         println!(
             "| {} | {} | {:.0} | {:.3} | {:.3} | {:.2} |",
             r.analysis_window,
@@ -272,9 +308,4 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
             r.jerk_ratio
         );
     }
-    if let Some(p) = &args.json {
-        let text = serde_json::to_string_pretty(&rows).context("encoding the table")?;
-        std::fs::write(p, text + "\n").with_context(|| format!("writing {}", p.display()))?;
-    }
-    Ok(())
 }
