@@ -519,6 +519,77 @@ impl LocalMotion {
     }
 }
 
+/// Per body joint: the cross term Σ x[t]x[t+l] (over lags l, metres²) and the energy
+/// prefix sums of its detrended channels, summed over the three axes.
+struct Correlations {
+    /// Number of samples.
+    n: usize,
+    /// `cross[slot][l]`: Σ x[t]x[t+l] of the joint in `slot`.
+    cross: Vec<Vec<f64>>,
+    /// `prefix[slot][t]`: Σ x² over the first t samples of the joint in `slot`.
+    prefix: Vec<Vec<f64>>,
+}
+
+impl Correlations {
+    /// The correlations of the joints `body_joints` of `motion` (through the FFT).
+    fn of(motion: &LocalMotion, body_joints: &[usize]) -> Correlations {
+        let n = motion.len();
+        let fft_len = 2 * n;
+        let mut planner = RealFftPlanner::<f64>::new();
+        let forward = planner.plan_fft_forward(fft_len);
+        let inverse = planner.plan_fft_inverse(fft_len);
+        let mut time_buf = forward.make_input_vec();
+        let mut spec = forward.make_output_vec();
+        let mut scratch_f = forward.make_scratch_vec();
+        let mut scratch_i = inverse.make_scratch_vec();
+        let mut channel = vec![0.0; n];
+        let mut cross = vec![vec![0.0; n]; body_joints.len()];
+        let mut prefix = vec![vec![0.0; n + 1]; body_joints.len()];
+        for (slot, &j) in body_joints.iter().enumerate() {
+            for axis in 0..3 {
+                for (t, c) in channel.iter_mut().enumerate() {
+                    *c = motion.pose(t)[j][axis];
+                }
+                detrend(&mut channel);
+                for t in 0..n {
+                    prefix[slot][t + 1] += channel[t] * channel[t];
+                }
+                time_buf[..n].copy_from_slice(&channel);
+                time_buf[n..].fill(0.0);
+                // Lengths come from the plans themselves, so these cannot fail.
+                if forward
+                    .process_with_scratch(&mut time_buf, &mut spec, &mut scratch_f)
+                    .is_err()
+                {
+                    continue;
+                }
+                for c in spec.iter_mut() {
+                    *c = Complex::new(c.norm_sqr(), 0.0);
+                }
+                if inverse
+                    .process_with_scratch(&mut spec, &mut time_buf, &mut scratch_i)
+                    .is_err()
+                {
+                    continue;
+                }
+                for (l, x) in cross[slot].iter_mut().enumerate() {
+                    *x += time_buf[l] / fft_len as f64;
+                }
+            }
+            for t in 0..n {
+                prefix[slot][t + 1] += prefix[slot][t];
+            }
+        }
+        Correlations { n, cross, prefix }
+    }
+
+    /// The energy of the joint in `slot` over the samples that overlap at lag `l`.
+    fn energy(&self, slot: usize, l: usize) -> f64 {
+        let (p, n) = (&self.prefix[slot], self.n);
+        p[n - l] + (p[n] - p[l])
+    }
+}
+
 /// The period search on an already sampled motion.
 fn analyse(
     clip: &Clip,
@@ -549,56 +620,9 @@ fn analyse(
     }
     // Per joint: the cross term Σ x[t]x[t+l] and the energy prefix sums of its detrended
     // channels, summed over the three axes.
-    let fft_len = 2 * n;
-    let mut planner = RealFftPlanner::<f64>::new();
-    let forward = planner.plan_fft_forward(fft_len);
-    let inverse = planner.plan_fft_inverse(fft_len);
-    let mut time_buf = forward.make_input_vec();
-    let mut spec = forward.make_output_vec();
-    let mut scratch_f = forward.make_scratch_vec();
-    let mut scratch_i = inverse.make_scratch_vec();
-    let mut channel = vec![0.0; n];
-    let mut cross = vec![vec![0.0; n]; body_joints.len()];
-    let mut prefix = vec![vec![0.0; n + 1]; body_joints.len()];
-    for (slot, &j) in body_joints.iter().enumerate() {
-        for axis in 0..3 {
-            for (t, c) in channel.iter_mut().enumerate() {
-                *c = motion.pose(t)[j][axis];
-            }
-            detrend(&mut channel);
-            for t in 0..n {
-                prefix[slot][t + 1] += channel[t] * channel[t];
-            }
-            time_buf[..n].copy_from_slice(&channel);
-            time_buf[n..].fill(0.0);
-            // Lengths come from the plans themselves, so these cannot fail.
-            if forward
-                .process_with_scratch(&mut time_buf, &mut spec, &mut scratch_f)
-                .is_err()
-            {
-                continue;
-            }
-            for c in spec.iter_mut() {
-                *c = Complex::new(c.norm_sqr(), 0.0);
-            }
-            if inverse
-                .process_with_scratch(&mut spec, &mut time_buf, &mut scratch_i)
-                .is_err()
-            {
-                continue;
-            }
-            for (l, x) in cross[slot].iter_mut().enumerate() {
-                *x += time_buf[l] / fft_len as f64;
-            }
-        }
-        for t in 0..n {
-            prefix[slot][t + 1] += prefix[slot][t];
-        }
-    }
-    let energy = |slot: usize, l: usize| -> f64 {
-        let p = &prefix[slot];
-        p[n - l] + (p[n] - p[l])
-    };
+    let corr = Correlations::of(motion, &body_joints);
+    let (cross, prefix) = (&corr.cross, &corr.prefix);
+    let energy = |slot: usize, l: usize| corr.energy(slot, l);
     let total_energy: f64 = (0..body_joints.len()).map(|s| prefix[s][n]).sum();
     let rms = (total_energy / (n * body_joints.len()) as f64).sqrt();
     if rms.is_nan() || rms <= 1e-6 {
@@ -650,32 +674,10 @@ fn analyse(
         .copied()
         .find(|&l| score[l] >= floor)
         .unwrap_or(best);
-    let (s0, s1, s2) = (score[lag - 1], score[lag], score[lag + 1]);
-    let curvature = s0 - 2.0 * s1 + s2;
-    let offset = if curvature < 0.0 {
-        (0.5 * (s0 - s2) / curvature).clamp(-0.5, 0.5)
-    } else {
-        0.0
-    };
+    let (s1, offset) = (score[lag], peak_offset(&score, lag));
     let frames = lag as f64 + offset;
     // The joint that repeats best at the period, among those that move.
-    let joint_rms: Vec<f64> = (0..body_joints.len()).map(|s| prefix[s][n]).collect();
-    let most = joint_rms.iter().copied().fold(0.0, f64::max);
-    let (slot, joint_score) = (0..body_joints.len())
-        .filter(|&s| joint_rms[s] >= 0.04 * most)
-        .map(|s| {
-            let e = energy(s, lag);
-            (
-                s,
-                if e > 0.0 {
-                    2.0 * cross[s][lag] / e
-                } else {
-                    0.0
-                },
-            )
-        })
-        .max_by(|a, b| a.1.total_cmp(&b.1))
-        .unwrap_or((0, 0.0));
+    let (slot, joint_score) = best_joint(&corr, lag);
     let joint = body_joints[slot];
     Ok(Period {
         seconds: frames / rate,
@@ -687,6 +689,41 @@ fn analyse(
         joint_score,
         cycles: n as f64 / frames,
     })
+}
+
+/// Where the true peak lies around the integer lag `lag` of `score`, in lags (-0.5..0.5):
+/// the vertex of the parabola through its neighbours, 0 when they do not curve down.
+fn peak_offset(score: &[f64], lag: usize) -> f64 {
+    let (s0, s1, s2) = (score[lag - 1], score[lag], score[lag + 1]);
+    let curvature = s0 - 2.0 * s1 + s2;
+    if curvature < 0.0 {
+        (0.5 * (s0 - s2) / curvature).clamp(-0.5, 0.5)
+    } else {
+        0.0
+    }
+}
+
+/// The joint that repeats best at `lag`, among those that move (energy at least 4 % of
+/// the most moving joint's): its slot and its score.
+fn best_joint(corr: &Correlations, lag: usize) -> (usize, f64) {
+    let (cross, prefix, n) = (&corr.cross, &corr.prefix, corr.n);
+    let joint_rms: Vec<f64> = (0..cross.len()).map(|s| prefix[s][n]).collect();
+    let most = joint_rms.iter().copied().fold(0.0, f64::max);
+    (0..cross.len())
+        .filter(|&s| joint_rms[s] >= 0.04 * most)
+        .map(|s| {
+            let e = corr.energy(s, lag);
+            (
+                s,
+                if e > 0.0 {
+                    2.0 * cross[s][lag] / e
+                } else {
+                    0.0
+                },
+            )
+        })
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap_or((0, 0.0))
 }
 
 /// Removes the least-squares line from `x` in place.
