@@ -114,86 +114,17 @@ impl LocalTracks {
     ) -> Result<LocalTracks, TrackError> {
         let source_name = clip.source.clone();
         let sk = &clip.skeleton;
-        let joints = sk.len();
         if !sk.has_body_frame() {
             return Err(TrackError::NoHips {
                 source_name,
                 skeleton: sk.name().to_string(),
             });
         }
-        let mut source = Vec::new();
-        for (fi, f) in clip.frames.iter().enumerate() {
-            if let Some(bi) = f.bodies.iter().position(|b| b.id == body_id) {
-                source.push((fi, bi));
-            }
-        }
-        if source.is_empty() {
-            return Err(TrackError::NoBody {
-                source_name,
-                body_id,
-            });
-        }
-        if source.len() < 2 {
-            return Err(TrackError::TooShort {
-                source_name,
-                body_id,
-                frames: source.len(),
-            });
-        }
-        let mut source_frames = Vec::with_capacity(source.len());
-        let mut local = Vec::with_capacity(source.len() * joints);
-        let mut previous: Option<i64> = None;
-        for &(fi, bi) in &source {
-            let f = &clip.frames[fi];
-            let body = &f.bodies[bi];
-            if body.joints.len() != joints {
-                return Err(TrackError::JointCount {
-                    source_name,
-                    frame: fi,
-                    body_id,
-                    found: body.joints.len(),
-                    expected: joints,
-                    skeleton: sk.name().to_string(),
-                });
-            }
-            if let Some((j, jt)) = body
-                .joints
-                .iter()
-                .enumerate()
-                .find(|(_, j)| !j.position.is_finite())
-            {
-                return Err(TrackError::NonFinite {
-                    source_name,
-                    frame: fi,
-                    time_s: f.time_s(),
-                    body_id,
-                    joint: sk.joints()[j].name.clone(),
-                    value: format!("{:?}", jt.position.to_array()),
-                });
-            }
-            if let Some(p) = previous
-                && f.time_us <= p
-            {
-                return Err(TrackError::TimeOrder {
-                    source_name,
-                    frame: fi,
-                    time_us: f.time_us,
-                    previous_us: p,
-                });
-            }
-            previous = Some(f.time_us);
-            let Some(frame) = BodyFrame::from_body(sk, body) else {
-                return Err(TrackError::NoBodyFrame {
-                    source_name,
-                    frame: fi,
-                    time_s: f.time_s(),
-                    body_id,
-                });
-            };
-            source_frames.push((f.time_us, frame));
-            let t = frame.transform();
-            local.extend(body.joints.iter().map(|j| t.to_local(j.position)));
-        }
+        let source = body_frames(clip, body_id)?;
+        let LocalPoses {
+            source_frames,
+            local,
+        } = local_poses(clip, &source, body_id)?;
         let rate = match rate_hz {
             Some(r) => r,
             None if clip.rate_hz.is_finite() && clip.rate_hz > 0.0 => clip.rate_hz,
@@ -209,47 +140,7 @@ impl LocalTracks {
         let t_last = source_frames[source_frames.len() - 1].0;
         let duration_s = (t_last - t0) as f64 * 1e-6;
         let len = ((duration_s * rate + 1e-3).floor() as usize + 1).max(2);
-        let pelvis_index = sk.kinect_index(KinectJoint::SpineBase);
-        let mut positions = Vec::with_capacity(len * joints);
-        let mut pelvis = Vec::with_capacity(len);
-        let mut s = 0usize;
-        for i in 0..len {
-            let t_us = t0 as f64 + i as f64 * 1e6 / rate;
-            while s + 2 < source_frames.len() && (source_frames[s + 1].0 as f64) <= t_us {
-                s += 1;
-            }
-            let (ta, tb) = (source_frames[s].0 as f64, source_frames[s + 1].0 as f64);
-            // Within 1 µs of a source frame (timestamps are whole µs): take it exactly.
-            let w = ((t_us - ta) / (tb - ta)).clamp(0.0, 1.0);
-            let w = if (t_us - ta).abs() < 1.0 {
-                0.0
-            } else if (t_us - tb).abs() < 1.0 {
-                1.0
-            } else {
-                w
-            };
-            let a = &local[s * joints..(s + 1) * joints];
-            let b = &local[(s + 1) * joints..(s + 2) * joints];
-            let start = positions.len();
-            positions.extend(a.iter().zip(b).map(|(pa, pb)| {
-                if w == 0.0 {
-                    *pa
-                } else if w == 1.0 {
-                    *pb
-                } else {
-                    pa.lerp(*pb, w)
-                }
-            }));
-            let p = match pelvis_index {
-                Some(pi) => positions[start + pi],
-                None => {
-                    let row = &positions[start..];
-                    let hip = |k| sk.kinect_index(k).map(|i| row[i]).unwrap_or(DVec3::ZERO);
-                    (hip(KinectJoint::HipLeft) + hip(KinectJoint::HipRight)) * 0.5
-                }
-            };
-            pelvis.push(DVec3::new(0.0, p.y, 0.0));
-        }
+        let (positions, pelvis) = resample(sk, &source_frames, &local, t0, len, rate);
         Ok(LocalTracks {
             skeleton: sk.clone(),
             body_id,
@@ -326,6 +217,169 @@ impl LocalTracks {
             t,
         )
     }
+}
+
+/// The frames of `clip` holding body `body_id`, in order: (frame index, body index); an
+/// error when there are fewer than 2.
+fn body_frames(clip: &Clip, body_id: u32) -> Result<Vec<(usize, usize)>, TrackError> {
+    let source_name = clip.source.clone();
+    let mut source = Vec::new();
+    for (fi, f) in clip.frames.iter().enumerate() {
+        if let Some(bi) = f.bodies.iter().position(|b| b.id == body_id) {
+            source.push((fi, bi));
+        }
+    }
+    if source.is_empty() {
+        return Err(TrackError::NoBody {
+            source_name,
+            body_id,
+        });
+    }
+    if source.len() < 2 {
+        return Err(TrackError::TooShort {
+            source_name,
+            body_id,
+            frames: source.len(),
+        });
+    }
+    Ok(source)
+}
+
+/// What [`local_poses`] finds in the source frames of a body.
+struct LocalPoses {
+    /// Per source frame, its time (µs) and body frame.
+    source_frames: Vec<(i64, BodyFrame)>,
+    /// Per source frame, the body's joints in its body frame, metres.
+    local: Vec<DVec3>,
+}
+
+/// Per frame of `source` (see [`body_frames`]): its time (µs) and body frame, and the
+/// body's joints in that body frame (metres, `joints` per frame); an error for a body
+/// of the wrong joint count, a non-finite position, a time that does not increase or
+/// hips on top of each other.
+fn local_poses(
+    clip: &Clip,
+    source: &[(usize, usize)],
+    body_id: u32,
+) -> Result<LocalPoses, TrackError> {
+    let source_name = clip.source.clone();
+    let sk = &clip.skeleton;
+    let joints = sk.len();
+    let mut source_frames = Vec::with_capacity(source.len());
+    let mut local = Vec::with_capacity(source.len() * joints);
+    let mut previous: Option<i64> = None;
+    for &(fi, bi) in source {
+        let f = &clip.frames[fi];
+        let body = &f.bodies[bi];
+        if body.joints.len() != joints {
+            return Err(TrackError::JointCount {
+                source_name,
+                frame: fi,
+                body_id,
+                found: body.joints.len(),
+                expected: joints,
+                skeleton: sk.name().to_string(),
+            });
+        }
+        if let Some((j, jt)) = body
+            .joints
+            .iter()
+            .enumerate()
+            .find(|(_, j)| !j.position.is_finite())
+        {
+            return Err(TrackError::NonFinite {
+                source_name,
+                frame: fi,
+                time_s: f.time_s(),
+                body_id,
+                joint: sk.joints()[j].name.clone(),
+                value: format!("{:?}", jt.position.to_array()),
+            });
+        }
+        if let Some(p) = previous
+            && f.time_us <= p
+        {
+            return Err(TrackError::TimeOrder {
+                source_name,
+                frame: fi,
+                time_us: f.time_us,
+                previous_us: p,
+            });
+        }
+        previous = Some(f.time_us);
+        let Some(frame) = BodyFrame::from_body(sk, body) else {
+            return Err(TrackError::NoBodyFrame {
+                source_name,
+                frame: fi,
+                time_s: f.time_s(),
+                body_id,
+            });
+        };
+        source_frames.push((f.time_us, frame));
+        let t = frame.transform();
+        local.extend(body.joints.iter().map(|j| t.to_local(j.position)));
+    }
+    Ok(LocalPoses {
+        source_frames,
+        local,
+    })
+}
+
+/// The body-local poses `local` (at the times of `source_frames`) resampled on `len`
+/// grid samples at `rate` Hz from `t0` µs, linearly (exactly a source pose within 1 µs
+/// of it): the positions (metres, `sk.len()` per sample) and the pelvis of each sample
+/// as (0, height, 0).
+fn resample(
+    sk: &Skeleton,
+    source_frames: &[(i64, BodyFrame)],
+    local: &[DVec3],
+    t0: i64,
+    len: usize,
+    rate: f64,
+) -> (Vec<DVec3>, Vec<DVec3>) {
+    let joints = sk.len();
+    let pelvis_index = sk.kinect_index(KinectJoint::SpineBase);
+    let mut positions = Vec::with_capacity(len * joints);
+    let mut pelvis = Vec::with_capacity(len);
+    let mut s = 0usize;
+    for i in 0..len {
+        let t_us = t0 as f64 + i as f64 * 1e6 / rate;
+        while s + 2 < source_frames.len() && (source_frames[s + 1].0 as f64) <= t_us {
+            s += 1;
+        }
+        let (ta, tb) = (source_frames[s].0 as f64, source_frames[s + 1].0 as f64);
+        // Within 1 µs of a source frame (timestamps are whole µs): take it exactly.
+        let w = ((t_us - ta) / (tb - ta)).clamp(0.0, 1.0);
+        let w = if (t_us - ta).abs() < 1.0 {
+            0.0
+        } else if (t_us - tb).abs() < 1.0 {
+            1.0
+        } else {
+            w
+        };
+        let a = &local[s * joints..(s + 1) * joints];
+        let b = &local[(s + 1) * joints..(s + 2) * joints];
+        let start = positions.len();
+        positions.extend(a.iter().zip(b).map(|(pa, pb)| {
+            if w == 0.0 {
+                *pa
+            } else if w == 1.0 {
+                *pb
+            } else {
+                pa.lerp(*pb, w)
+            }
+        }));
+        let p = match pelvis_index {
+            Some(pi) => positions[start + pi],
+            None => {
+                let row = &positions[start..];
+                let hip = |k| sk.kinect_index(k).map(|i| row[i]).unwrap_or(DVec3::ZERO);
+                (hip(KinectJoint::HipLeft) + hip(KinectJoint::HipRight)) * 0.5
+            }
+        };
+        pelvis.push(DVec3::new(0.0, p.y, 0.0));
+    }
+    (positions, pelvis)
 }
 
 #[cfg(test)]
