@@ -14,7 +14,7 @@ pub mod stream;
 pub mod stylize;
 pub mod tracks;
 pub mod transfer;
-use crate::config::KeyError;
+use crate::settings::KeyError;
 use serde::{Deserialize, Serialize};
 
 /// `[style]`: which style is applied and how the streaming stage analyses the motion.
