@@ -5,7 +5,11 @@ use crate::config::Config;
 use crate::formats::read_clip;
 use crate::skeleton::{Clip, TrackingState};
 use crate::style::classes::ClassThresholds;
+use crate::style::model::StyleModel;
 use crate::style::period::find_period;
+use crate::style::rotations;
+use crate::style::rotations::pairs::Candidate;
+use crate::style::rotations::transfer::{DEFAULT_PAIRS_K, V2Options};
 use crate::style::tracks::LocalTracks;
 use anyhow::Context;
 use serde::Serialize;
@@ -14,9 +18,13 @@ use std::path::PathBuf;
 /// Show what a motion file holds.
 ///
 /// Skeleton and joints, the map onto Kinect v2, rate, frames, duration, bodies, gaps
-/// (dropped frames), tracking quality, the action's period and body-part class.
+/// (dropped frames), tracking quality, the action's period and body-part class. With
+/// --emotion, which of the style's training actions engine v2 finds most like the clip
+/// (the ones `stylize` would use), nearest first, with their distances.
 ///
-/// Example: `moodcast inspect fixtures/kinect-v2/Ges01_wavehand.csv`
+/// Examples:
+///   moodcast inspect fixtures/kinect-v2/Ges01_wavehand.csv
+///   moodcast inspect fixtures/bandai-namco/dataset-1_walk-left_normal_001.bvh --emotion sad
 #[derive(Debug, clap::Args)]
 pub struct InspectArgs {
     /// A .bvh, Kinect v2 .csv, wide export .csv or .mcr file.
@@ -24,6 +32,13 @@ pub struct InspectArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Also say which of this style's training actions engine v2 would use for the clip
+    /// (a shipped style name or a model .json).
+    #[arg(long, short = 'e', value_name = "NAME|FILE")]
+    pub emotion: Option<String>,
+    /// With --emotion: how many nearest actions engine v2 uses.
+    #[arg(long, value_name = "K", default_value_t = DEFAULT_PAIRS_K)]
+    pub pairs_k: usize,
     #[command(flatten)]
     pub read: ReadArgs,
 }
@@ -54,7 +69,48 @@ pub struct Inspection {
     pub class: Option<String>,
     /// Share of the motion energy in the legs (the class is read off it).
     pub lower_body_fraction: Option<f64>,
+    /// With --emotion: engine v2's choice for the first body.
+    pub pairs: Option<PairsReport>,
     pub warnings: Vec<String>,
+}
+
+/// Which training actions engine v2 finds like the clip.
+#[derive(Debug, Serialize)]
+pub struct PairsReport {
+    pub style: String,
+    /// The actions it uses.
+    pub chosen: Vec<String>,
+    /// Every candidate, nearest first.
+    pub ranking: Vec<Candidate>,
+    /// What the transfer would do (tempo, travel, contacts), in words.
+    pub summary: String,
+}
+
+/// Engine v2's choice of actions of `model` for the first body of `clip`.
+pub fn pairs_report(
+    clip: &Clip,
+    model: &StyleModel,
+    pairs_k: usize,
+) -> anyhow::Result<PairsReport> {
+    let options = V2Options {
+        pairs_k,
+        ..V2Options::default()
+    };
+    let (_, bodies, _) = rotations::transfer::stylize_clip(clip, model, &options)?;
+    let body = bodies
+        .into_iter()
+        .next()
+        .ok_or_else(|| anyhow::anyhow!("{}: no body to compare", clip.source))?;
+    Ok(PairsReport {
+        style: model.name.clone(),
+        chosen: body
+            .chosen_actions()
+            .iter()
+            .map(|a| a.to_string())
+            .collect(),
+        summary: super::stylize::describe_v2_body(&body),
+        ranking: body.ranking,
+    })
 }
 
 /// The period part of `inspect`.
@@ -134,6 +190,7 @@ pub fn inspect_clip(clip: &Clip, warnings: Vec<String>) -> Inspection {
         period_note,
         class: classification.as_ref().map(|c| c.class.name().to_string()),
         lower_body_fraction: classification.map(|c| c.lower_fraction),
+        pairs: None,
         warnings,
     }
 }
@@ -204,6 +261,21 @@ impl Inspection {
                 f * 100.0
             );
         }
+        if let Some(p) = &self.pairs {
+            let ranking: Vec<String> = p
+                .ranking
+                .iter()
+                .map(|c| format!("{} {:.2}", c.action, c.distance))
+                .collect();
+            s += &format!(
+                "{}:{}like {} (distances: {})\n",
+                p.style,
+                " ".repeat(10usize.saturating_sub(p.style.len() + 1)),
+                p.chosen.join(", "),
+                ranking.join(", ")
+            );
+            s += &format!("           {}\n", p.summary);
+        }
         for w in &self.warnings {
             s += &format!("warning:   {w}\n");
         }
@@ -213,7 +285,11 @@ impl Inspection {
 
 pub fn run(args: InspectArgs, _config: &Config) -> anyhow::Result<()> {
     let (clip, report) = read_clip(&args.file, &args.read.options()?)?;
-    let inspection = inspect_clip(&clip, report.warnings);
+    let mut inspection = inspect_clip(&clip, report.warnings);
+    if let Some(e) = &args.emotion {
+        let model = StyleModel::resolve(e).context("--emotion")?;
+        inspection.pairs = Some(pairs_report(&clip, &model, args.pairs_k)?);
+    }
     if args.json {
         println!(
             "{}",

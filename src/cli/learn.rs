@@ -2,7 +2,8 @@
 
 use crate::config::Config;
 use crate::style::learn::{
-    ClipAnalyses, LearnOptions, PairEntry, PairsFile, learn_pairs_file, model_from_pairs,
+    ClipAnalyses, LearnOptions, PairEntry, PairsFile, learn_pairs_file_with_progress,
+    model_from_pairs,
 };
 use crate::style::model::Provenance;
 use anyhow::Context;
@@ -14,7 +15,7 @@ const LONG_HELP: &str = "\
 Each pair gives the difference of the two clips' Welch amplitude spectra (Hann, 50 % overlap, \
 on the analysis window's bins) and of their mean postures, per Kinect v2 joint and axis in the \
 body-local frame; the model averages the pairs of each body-part class (upper-body, lower-body, \
-whole-body).
+whole-body). For engine v2 (the default mode of `stylize`) the model also keeps, per action, what its neutral and styled clips look like in joint rotations: the Welch spectra of each joint's deviation from its mean rotation, the mean posture in the body frame, the stride rate, walking speed and pelvis height. Nothing is averaged across actions: `stylize` picks the actions most like its input.
 
 The shipped models (angry, happy, sad and the other Bandai Namco styles; CC BY-NC 4.0, \
 non-commercial use) were made with:
@@ -122,7 +123,19 @@ pub fn run(args: Args, _config: &Config) -> anyhow::Result<()> {
                     file.styles().join(", ")
                 );
             };
-            learn_pairs_file(&file, &data, &styles, &options)?
+            let bar = super::progress::bar("learn");
+            let models = learn_pairs_file_with_progress(
+                &file,
+                &data,
+                &styles,
+                &options,
+                &mut |done, total| {
+                    bar.set_length(total as u64);
+                    bar.set_position(done as u64);
+                },
+            )?;
+            bar.finish_and_clear();
+            models
         }
         None => {
             if args.styled.is_empty() || args.styled.len() != args.neutral.len() {

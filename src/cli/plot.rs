@@ -49,6 +49,68 @@ pub enum PlotCommand {
     Style(StyleArgs),
     /// The kinematic cues (see `moodcast features`) of clips side by side.
     Features(FeaturesArgs),
+    /// The recognition confusion matrix of one mode, from `moodcast evaluate --json`.
+    Confusion(ConfusionArgs),
+}
+
+/// Draw the confusion matrix of a recognition run: a row per style given to the
+/// transfer, a column per real clip the output came out nearest to, shaded by share of
+/// the row, the diagonal (recognised) outlined.
+///
+/// Example:
+///   moodcast evaluate --data ../shared/data/bandai-namco-dataset-1 --json > eval.json
+///   moodcast plot confusion eval.json --mode v2 --out confusion-v2.png
+#[derive(Debug, clap::Args)]
+pub struct ConfusionArgs {
+    /// The JSON that `moodcast evaluate --json` printed.
+    pub evaluation: PathBuf,
+    /// The mode whose matrix to draw (v2, positions, thesis, none).
+    #[arg(long, default_value = "v2")]
+    pub mode: String,
+    /// Output .png.
+    #[arg(long, short = 'o', value_name = "FILE")]
+    pub out: PathBuf,
+}
+
+/// Draws the confusion matrix of `args.mode` from an evaluation's JSON.
+fn plot_confusion(args: &ConfusionArgs) -> anyhow::Result<()> {
+    check_png(&args.out)?;
+    let name = args.evaluation.display().to_string();
+    let text = crate::formats::read_text(&args.evaluation)?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+        anyhow::anyhow!("{name}: not JSON ({e}); expected what `moodcast evaluate --json` prints")
+    })?;
+    let r = &v["recognition"];
+    let strings = |key: &str| -> anyhow::Result<Vec<String>> {
+        r[key]
+            .as_array()
+            .map(|a| a.iter().filter_map(|s| s.as_str().map(String::from)).collect())
+            .ok_or_else(|| anyhow::anyhow!("{name}: no recognition.{key}; was it made by `moodcast evaluate --json` without --no-recognition?"))
+    };
+    let (rows, columns) = (strings("styles")?, strings("labels")?);
+    let m = r["confusion"][&args.mode].as_array().ok_or_else(|| {
+        let modes: Vec<String> = r["confusion"]
+            .as_object()
+            .map(|o| o.keys().cloned().collect())
+            .unwrap_or_default();
+        anyhow::anyhow!(
+            "{name}: no confusion matrix for mode '{}'; it has: {}",
+            args.mode,
+            modes.join(", ")
+        )
+    })?;
+    let counts: Vec<Vec<usize>> = m
+        .iter()
+        .map(|row| {
+            row.as_array()
+                .map(|a| a.iter().map(|n| n.as_u64().unwrap_or(0) as usize).collect())
+                .unwrap_or_default()
+        })
+        .collect();
+    let title = format!("recognition, {}: given -> nearest", args.mode);
+    let s = plots::plot_confusion(&title, &rows, &columns, &counts, &args.out)?;
+    tracing::info!("wrote {}: {}x{} pixels", s.path, s.width, s.height);
+    Ok(())
 }
 
 /// Plot the single-sided amplitude spectrum R(w) of one joint's coordinate in the
@@ -202,6 +264,7 @@ pub fn run(args: Args, _config: &Config) -> anyhow::Result<()> {
                 s.charts.len()
             );
         }
+        PlotCommand::Confusion(a) => plot_confusion(&a)?,
         PlotCommand::Features(a) => {
             check_png(&a.out)?;
             let (clips, labels) = read_labelled(&a.read, &a.input, &a.compare, &a.label)?;

@@ -132,6 +132,8 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
     let mut measured: Vec<&Path> = Vec::new();
     let mut window_frames = 0;
     let mut rate = 30.0;
+    let bar = super::progress::bar("stream-fidelity");
+    bar.set_length((windows.len() * loaded.len() * models.len()) as u64);
     for &w in &windows {
         let mut pooled: Vec<(usize, FidelitySums)> = Vec::new();
         for (path, clip) in &loaded {
@@ -143,6 +145,7 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
                 };
                 let m = measure_clip(clip, model, &options, &transfer, &args.latency, choice)
                     .with_context(|| format!("{} with {name}", path.display()))?;
+                bar.inc(1);
                 window_frames = m.window_frames;
                 rate = clip.rate_hz;
                 if m.compared_frames == 0 {
@@ -191,6 +194,7 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
             });
         }
     }
+    bar.finish_and_clear();
     println!(
         "streaming vs offline, {} clips (of {} given; the others are too short) x {} styles ({}), window {} s = {} samples, mode {}, intensity {}",
         measured.len(),

@@ -548,3 +548,100 @@ pub fn plot_features(
     }
     write_file(path, |out, name| plot_features_to(clips, cell, out, name))
 }
+
+/// Pixels per cell of the confusion matrix.
+const CONFUSION_CELL: u32 = 34;
+/// Room for the row labels (left) and column labels (top), pixels.
+const CONFUSION_LABELS: u32 = 224;
+
+/// Draws a confusion matrix: a row per style given (`rows`), a column per real clip that
+/// came out nearest (`columns`), each cell shaded by its share of the row and labelled
+/// with its count; the diagonal (recognised) is outlined.
+pub fn plot_confusion_to<W: Write>(
+    title: &str,
+    rows: &[String],
+    columns: &[String],
+    counts: &[Vec<usize>],
+    out: W,
+    name: &str,
+) -> Result<PlotSummary, RenderError> {
+    if rows.is_empty() || columns.is_empty() || counts.len() != rows.len() {
+        return Err(RenderError::Data(format!(
+            "a confusion matrix needs a row of counts per style: {} rows, {} counts",
+            rows.len(),
+            counts.len()
+        )));
+    }
+    let cell = CONFUSION_CELL;
+    let width = CONFUSION_LABELS + cell * columns.len() as u32 + 16;
+    let height = TITLE_H as u32 + CONFUSION_LABELS + cell * rows.len() as u32 + 16;
+    check_size(width, height)?;
+    let mut pixmap = canvas::new_pixmap(width, height, BACKGROUND)?;
+    draw_title(&mut pixmap, title, TITLE_H);
+    let (x0, y0) = (CONFUSION_LABELS as f32, TITLE_H + CONFUSION_LABELS as f32);
+    let strong = theme::series_color(0);
+    for (c, label) in columns.iter().enumerate() {
+        let x = x0 + (c as u32 * cell) as f32 + cell as f32 * 0.5 - 8.0;
+        let label = text::shorten(label, 13);
+        // The box's top-left corner: the label ends just above the matrix.
+        let top = y0 - 8.0 - text::text_width(&label, LEGIBLE) as f32;
+        text::draw_text_vertical(&mut pixmap, x as i32, top as i32, &label, LEGIBLE, TEXT);
+    }
+    for (r, label) in rows.iter().enumerate() {
+        let y = y0 + (r as u32 * cell) as f32;
+        let label = text::shorten(label, 13);
+        text::draw_text(&mut pixmap, 6, (y + 9.0) as i32, &label, LEGIBLE, TEXT);
+        let total: usize = counts[r].iter().sum();
+        for (c, &n) in counts[r].iter().enumerate().take(columns.len()) {
+            let x = x0 + (c as u32 * cell) as f32;
+            let share = if total > 0 {
+                n as f32 / total as f32
+            } else {
+                0.0
+            };
+            let area = Area::new(x + 1.0, y + 1.0, cell as f32 - 2.0, cell as f32 - 2.0);
+            canvas::fill_rect(&mut pixmap, area, BACKGROUND.mix(strong, share));
+            if r == c {
+                let (l, t, rr, b) = (
+                    x + 1.0,
+                    y + 1.0,
+                    x + cell as f32 - 1.0,
+                    y + cell as f32 - 1.0,
+                );
+                canvas::polyline(
+                    &mut pixmap,
+                    &[(l, t), (rr, t), (rr, b), (l, b), (l, t)],
+                    2.0,
+                    TEXT,
+                );
+            }
+            if n > 0 {
+                let s = n.to_string();
+                let tw = text::text_width(&s, LEGIBLE) as f32;
+                let color = if share > 0.5 { BACKGROUND } else { TEXT };
+                text::draw_text(
+                    &mut pixmap,
+                    (x + (cell as f32 - tw) * 0.5) as i32,
+                    (y + 9.0) as i32,
+                    &s,
+                    LEGIBLE,
+                    color,
+                );
+            }
+        }
+    }
+    finish_png(out, &pixmap, name, Vec::new())
+}
+
+/// Writes [`plot_confusion_to`] to the PNG file `path`.
+pub fn plot_confusion(
+    title: &str,
+    rows: &[String],
+    columns: &[String],
+    counts: &[Vec<usize>],
+    path: &Path,
+) -> Result<PlotSummary, RenderError> {
+    write_file(path, |out, name| {
+        plot_confusion_to(title, rows, columns, counts, out, name)
+    })
+}

@@ -543,6 +543,17 @@ pub fn learn_pairs_file(
     styles: &[String],
     options: &LearnOptions,
 ) -> Result<Vec<StyleModel>, LearnError> {
+    learn_pairs_file_with_progress(file, data_dir, styles, options, &mut |_, _| {})
+}
+
+/// [`learn_pairs_file`], calling `progress(styles done, styles)` after each style.
+pub fn learn_pairs_file_with_progress(
+    file: &PairsFile,
+    data_dir: &Path,
+    styles: &[String],
+    options: &LearnOptions,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Vec<StyleModel>, LearnError> {
     let mut analyses = ClipAnalyses::new(data_dir, file.joint_map.as_deref(), options)?;
     let mut models = Vec::with_capacity(styles.len());
     for style in styles {
@@ -569,6 +580,7 @@ pub fn learn_pairs_file(
             options,
             file.provenance(),
         )?);
+        progress(models.len(), styles.len());
     }
     Ok(models)
 }

@@ -211,19 +211,18 @@ pub fn height_offset_m(pairs: &[Pair], input_body_size_m: f64) -> f64 {
     shrink(&v)
 }
 
-/// The tempo ratio ρ (> 1: faster): the geometric mean over pairs of `c_s / c_n`, or,
-/// where a pair has no cadence (not a walk), of its neutral over its styled duration;
-/// each within [0.7, 1.4], combined in the log domain with the shrinkage.
+/// The tempo ratio ρ (> 1: faster): the geometric mean over the pairs that walk (both
+/// clips have a cadence) of `c_s / c_n`, each within [0.7, 1.4], combined in the log
+/// domain with the shrinkage; 1 when no pair walks (a bow's styled take may simply hold
+/// longer, which says nothing of its pace).
 pub fn tempo_ratio(pairs: &[Pair]) -> f64 {
     let logs: Vec<f64> = pairs
         .iter()
-        .map(|p| {
-            let r = match (p.styled.cadence_hz, p.neutral.cadence_hz) {
-                (Some(s), Some(n)) if n > 0.0 => s / n,
-                _ if p.styled.frames > 0 => p.neutral.frames as f64 / p.styled.frames as f64,
-                _ => 1.0,
-            };
-            r.clamp(TEMPO_LIMITS.0, TEMPO_LIMITS.1).ln()
+        .filter_map(|p| match (p.styled.cadence_hz, p.neutral.cadence_hz) {
+            (Some(s), Some(n)) if n > 0.0 => {
+                Some((s / n).clamp(TEMPO_LIMITS.0, TEMPO_LIMITS.1).ln())
+            }
+            _ => None,
         })
         .collect();
     shrink(&logs).exp()

@@ -300,7 +300,7 @@ fn stylize_body(
         } else {
             1.0
         };
-        (rho, speed / rho)
+        (rho, if walking { speed / rho } else { 1.0 })
     };
     let mut output = render(&pose, &styled, tempo, travel_scale, rate);
     let mut contacts = 0;
