@@ -1,10 +1,13 @@
-//! The offline transfer: every `normal`-style Bandai Namco clip of the shared data (18
-//! clips, 4 886 frames; the two fixture clips when `../shared/data` is absent) stylized
-//! with angry, happy and sad, in memory (`transfer_all`) and file to file as
-//! `moodcast stylize` does it (`read_stylize_write_all`: BVH in, .mcr out). Throughput is
-//! in frames per second; the total for the three emotions is three times one emotion's
-//! time. Also one Kinect v2 gesture (`transfer_kinect_clip`), and learning all 14
-//! shipped styles from the shared data (`learn_all_styles`).
+//! The offline transfer. Engine v2 (the default mode): one clip with one style
+//! (`v2_walk_clip`: the bundled walk-left clip, 135 frames; `v2_kinect_clip`: the bundled
+//! Kinect v2 wave, 154 frames) and every `normal`-style Bandai Namco clip of the shared
+//! data (`v2_transfer_all`: 18 clips, 4 886 frames; the two fixture clips when
+//! `../shared/data` is absent). The positional mode (`--mode positions`) on the same
+//! clips in memory (`transfer_all`) and file to file as `moodcast stylize` does it
+//! (`read_stylize_write_all`: BVH in, .mcr out). Throughput is in frames per second; the
+//! total for the three emotions is three times one emotion's time. Also learning all 14
+//! shipped styles from the shared data (`learn_all_styles`, engine v2's descriptors
+//! included).
 //!
 //! `cargo bench --bench stylize`
 
@@ -14,7 +17,8 @@ use moodcast::formats::{ReadOptions, read_clip, write_clip};
 use moodcast::skeleton::Clip;
 use moodcast::style::learn::{LearnOptions, PairsFile, learn_pairs_file};
 use moodcast::style::model::StyleModel;
-use moodcast::style::transfer::{TransferOptions, stylize_clip};
+use moodcast::style::rotations::transfer::{self as v2, V2Options};
+use moodcast::style::transfer::{TransferMode, TransferOptions, stylize_clip};
 use std::path::PathBuf;
 
 fn main() {
@@ -43,12 +47,59 @@ fn load(paths: &[PathBuf]) -> Vec<Clip> {
         .collect()
 }
 
+fn fixture(name: &str) -> Clip {
+    read_clip(
+        &moodcast::testdata::fixtures().join(name),
+        &ReadOptions::default(),
+    )
+    .unwrap()
+    .0
+}
+
+#[divan::bench(args = ["angry", "happy", "sad"], sample_count = 20)]
+fn v2_walk_clip(bencher: Bencher, emotion: &str) {
+    let clip = fixture("bandai-namco/dataset-1_walk-left_normal_001.bvh");
+    let model = StyleModel::builtin(emotion).unwrap();
+    bencher
+        .counter(ItemsCount::new(clip.frames.len()))
+        .bench(|| v2::stylize_clip(black_box(&clip), &model, &V2Options::default()).unwrap());
+}
+
+#[divan::bench(sample_count = 20)]
+fn v2_kinect_clip(bencher: Bencher) {
+    let clip = fixture("kinect-v2/Ges01_wavehand.csv");
+    let model = StyleModel::builtin("sad").unwrap();
+    bencher
+        .counter(ItemsCount::new(clip.frames.len()))
+        .bench(|| v2::stylize_clip(black_box(&clip), &model, &V2Options::default()).unwrap());
+}
+
+#[divan::bench(args = ["angry", "happy", "sad"], sample_count = 5)]
+fn v2_transfer_all(bencher: Bencher, emotion: &str) {
+    let clips = load(&normal_clips());
+    let frames: usize = clips.iter().map(|c| c.frames.len()).sum();
+    let model = StyleModel::builtin(emotion).unwrap();
+    bencher.counter(ItemsCount::new(frames)).bench(|| {
+        for clip in &clips {
+            black_box(v2::stylize_clip(black_box(clip), &model, &V2Options::default()).unwrap());
+        }
+    });
+}
+
+/// The positional transfer's options (the mode that was the default before engine v2).
+fn positions() -> TransferOptions {
+    TransferOptions {
+        mode: TransferMode::Positions,
+        ..TransferOptions::default()
+    }
+}
+
 #[divan::bench(args = ["angry", "happy", "sad"], sample_count = 10)]
 fn transfer_all(bencher: Bencher, emotion: &str) {
     let clips = load(&normal_clips());
     let frames: usize = clips.iter().map(|c| c.frames.len()).sum();
     let model = StyleModel::builtin(emotion).unwrap();
-    let options = TransferOptions::default();
+    let options = positions();
     bencher.counter(ItemsCount::new(frames)).bench(|| {
         for clip in &clips {
             black_box(stylize_clip(black_box(clip), &model, &options).unwrap());
@@ -65,7 +116,7 @@ fn read_stylize_write_all(bencher: Bencher, emotion: &str) {
         let model = StyleModel::resolve(emotion).unwrap();
         for (i, p) in paths.iter().enumerate() {
             let (clip, _) = read_clip(p, &ReadOptions::default()).unwrap();
-            let (styled, _) = stylize_clip(&clip, &model, &TransferOptions::default()).unwrap();
+            let (styled, _) = stylize_clip(&clip, &model, &positions()).unwrap();
             write_clip(&out.path().join(format!("{i}.mcr")), &styled).unwrap();
         }
     });
@@ -80,7 +131,7 @@ fn transfer_kinect_clip(bencher: Bencher) {
     .unwrap()
     .0;
     let model = StyleModel::builtin("sad").unwrap();
-    let options = TransferOptions::default();
+    let options = positions();
     bencher
         .counter(ItemsCount::new(clip.frames.len()))
         .bench(|| stylize_clip(black_box(&clip), &model, &options).unwrap());

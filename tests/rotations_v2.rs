@@ -171,3 +171,74 @@ fn a_skeleton_without_hips_is_an_error_that_names_them() {
         "{e}"
     );
 }
+
+#[test]
+fn every_shared_and_bundled_clip_stylizes_to_finite_motion() {
+    let mut clips = files_under(&fixtures(), "bvh");
+    clips.extend(files_under(&fixtures(), "csv"));
+    if let Some(data) = moodcast::testdata::shared_data() {
+        clips.extend(files_under(&data.join("bandai-namco-dataset-1"), "bvh"));
+        clips.extend(files_under(&data.join("kinect-v2-labanotation"), "csv"));
+    }
+    let styles = ["angry", "sad", "giant"];
+    for (i, p) in clips.iter().enumerate() {
+        let input = read(p);
+        let model = StyleModel::builtin(styles[i % styles.len()]).unwrap();
+        let (out, bodies, _) = stylize_clip(&input, &model, &V2Options::default())
+            .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        assert_eq!(bodies.len(), input.body_ids().len());
+        assert!(!out.frames.is_empty());
+        for f in &out.frames {
+            for b in &f.bodies {
+                assert!(
+                    b.joints.iter().all(|j| j.position.is_finite()),
+                    "{}: frame {}",
+                    p.display(),
+                    f.seq
+                );
+            }
+        }
+        // Times rise strictly, at the clip's rate when retimed.
+        assert!(out.frames.windows(2).all(|w| w[1].time_us > w[0].time_us));
+    }
+}
+
+#[test]
+fn a_retimed_clip_goes_through_every_writer_and_extend() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = read(&fixtures().join("bandai-namco/dataset-1_walk-left_normal_001.bvh"));
+    let model = StyleModel::builtin("sad").unwrap();
+    let (out, bodies, _) = stylize_clip(&input, &model, &V2Options::default()).unwrap();
+    assert!(bodies[0].tempo < 0.9, "{:?}", bodies[0]);
+    assert!(out.frames.len() > input.frames.len() + 10);
+    for ext in ["mcr", "csv", "bvh"] {
+        let p = dir.path().join(format!("sad.{ext}"));
+        moodcast::formats::write_clip(&p, &out).unwrap();
+        let back = read(&p);
+        assert_eq!(back.frames.len(), out.frames.len(), "{ext}");
+        let d = back.duration_s() - out.duration_s();
+        assert!(
+            d.abs() < 0.01,
+            "{ext}: {} s vs {} s",
+            back.duration_s(),
+            out.duration_s()
+        );
+    }
+    // `extend` loops the slower walk to 12 s.
+    let p = dir.path().join("sad.mcr");
+    let long = dir.path().join("sad-12s.mcr");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_moodcast"))
+        .arg("extend")
+        .arg(&p)
+        .args(["--duration", "12s", "--out"])
+        .arg(&long)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let long = read(&long);
+    assert!(
+        (long.duration_s() - 12.0).abs() < 0.1,
+        "{}",
+        long.duration_s()
+    );
+}
