@@ -82,7 +82,7 @@ pub enum EvaluateError {
         asked: String,
         available: String,
     },
-    #[error("no modes to compare; expected at least one of default, thesis, ratio")]
+    #[error("no modes to compare; expected at least one of v2, positions, thesis, ratio")]
     NoModes,
     #[error("style '{style}', held-out action '{action}': {error}")]
     Case {

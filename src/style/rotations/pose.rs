@@ -30,6 +30,7 @@
 //! hips) pass through unchanged.
 
 use crate::skeleton::{Body, BodyPart, Clip, KinectJoint, Skeleton};
+use crate::style::tracks::TrackError;
 use glam::{DMat3, DQuat, DVec3};
 
 /// Why a body has no rotation representation.
@@ -44,9 +45,6 @@ pub enum PoseError {
         skeleton: String,
         missing: String,
     },
-    /// No frame holds the body.
-    #[error("{source_name}: no frame holds body {body_id}")]
-    NoBody { source_name: String, body_id: u32 },
     /// A joint is never finite.
     #[error(
         "{source_name}: body {body_id}: joint '{joint}' is never a finite position; expected metres in at least one frame"
@@ -56,28 +54,9 @@ pub enum PoseError {
         body_id: u32,
         joint: String,
     },
-    /// The body has fewer joints than the skeleton.
-    #[error(
-        "{source_name}: frame {frame}, body {body_id}: {found} joints, the skeleton '{skeleton}' has {expected}"
-    )]
-    JointCount {
-        source_name: String,
-        frame: usize,
-        body_id: u32,
-        found: usize,
-        expected: usize,
-        skeleton: String,
-    },
-    /// Times do not increase.
-    #[error(
-        "{source_name}: frame {frame}: time {time_us} µs does not come after the previous frame's {previous_us} µs"
-    )]
-    TimeOrder {
-        source_name: String,
-        frame: usize,
-        time_us: i64,
-        previous_us: i64,
-    },
+    /// The frames do not make a track (no body, joint counts, times out of order).
+    #[error(transparent)]
+    Track(#[from] TrackError),
 }
 
 /// How a segment's orientation is found from positions.
@@ -662,34 +641,37 @@ fn held_positions(clip: &Clip, body_id: u32) -> Result<Held, PoseError> {
         };
         let body: &Body = &f.bodies[bi];
         if body.joints.len() != joints {
-            return Err(PoseError::JointCount {
+            return Err(TrackError::JointCount {
                 source_name: source_name(),
                 frame: fi,
                 body_id,
                 found: body.joints.len(),
                 expected: joints,
                 skeleton: sk.name().to_string(),
-            });
+            }
+            .into());
         }
         if let Some(&prev) = times.last()
             && f.time_us <= prev
         {
-            return Err(PoseError::TimeOrder {
+            return Err(TrackError::TimeOrder {
                 source_name: source_name(),
                 frame: fi,
                 time_us: f.time_us,
                 previous_us: prev,
-            });
+            }
+            .into());
         }
         source.push((fi, bi));
         times.push(f.time_us);
         positions.extend(body.joints.iter().map(|j| j.position));
     }
     if source.is_empty() {
-        return Err(PoseError::NoBody {
+        return Err(TrackError::NoBody {
             source_name: source_name(),
             body_id,
-        });
+        }
+        .into());
     }
     let frames = source.len();
     for u in 0..joints {
