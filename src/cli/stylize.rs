@@ -70,7 +70,8 @@ pub struct Args {
     /// (upper-body, lower-body, whole-body) instead of the class detected on the input.
     #[arg(long, value_name = "CLASS")]
     pub class: Option<BodyClass>,
-    /// Do not scale the style by the performer's body size.
+    /// positions, ratio: do not scale the style by the performer's body size (engine v2
+    /// changes rotations, which need no scaling, and always scales its pelvis-height change).
     #[arg(long)]
     pub no_body_scale: bool,
     /// Output file: .mcr (recording), .csv (wide export) or .bvh (retargeted rig).
