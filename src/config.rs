@@ -131,11 +131,12 @@ impl KeyError {
 
 impl StreamConfig {
     fn validate(&self) -> Result<(), KeyError> {
-        if !(self.speed.is_finite() && self.speed >= 0.0) {
+        use crate::capture::replay::{MAX_SPEED, MIN_SPEED};
+        if !(self.speed == 0.0 || (MIN_SPEED..=MAX_SPEED).contains(&self.speed)) {
             return Err(KeyError::new(
                 "stream.speed",
-                self.speed,
-                "a number >= 0 (1 = real time, 0 = as fast as possible)",
+                crate::formats::number_text(self.speed),
+                format!("0 (as fast as possible) or {MIN_SPEED}..={MAX_SPEED} (1 = real time)"),
             ));
         }
         if !(self.trim_start_s.is_finite() && self.trim_start_s >= 0.0) {
@@ -206,10 +207,11 @@ impl Config {
             None => Config::from_toml(DEFAULT_TOML, "config/default.toml (built in)"),
             Some(p) => {
                 let file = p.display().to_string();
-                let text = std::fs::read_to_string(p).map_err(|error| ConfigError::Io {
-                    file: file.clone(),
-                    error,
-                })?;
+                let text =
+                    crate::formats::input::read_small_text(p).map_err(|error| ConfigError::Io {
+                        file: file.clone(),
+                        error,
+                    })?;
                 Config::from_toml(&text, &file)
             }
         }

@@ -5,8 +5,15 @@
 //!
 //! OSC (UDP, bound to `[control] bind`, 127.0.0.1 by default, so that only this machine
 //! can steer the stream):
-//! - `/moodcast/emotion s` — a shipped style's name, a model file, or `neutral`;
-//! - `/moodcast/intensity f` — α, 0..2 (ints and doubles are taken too; clamped);
+//! - `/moodcast/emotion s` — a shipped style's name, `neutral`, the style the stream
+//!   started with, or the file name of a model in the styles folder (`[control]
+//!   styles_dir`; `mine.json` is `styles_dir/mine.json`). Nothing else: no paths, so
+//!   that whoever can reach the port cannot make moodcast read `/dev/zero`, a FIFO or any
+//!   other file ([`StylePolicy`]). Model files are read with a size limit
+//!   ([`crate::formats::input::MAX_SMALL_FILE_BYTES`]), non-blocking, on the port's own
+//!   thread;
+//! - `/moodcast/intensity f` — α, 0..2 (ints and doubles are taken too; a value outside
+//!   0..2 is refused and counted, not clamped);
 //! - `/moodcast/bypass i` — 1 bypasses the style (cross-faded to the input), 0 applies it
 //!   again (bools and floats are taken too).
 //!
@@ -70,6 +77,66 @@ pub enum Malformed {
         found: String,
         expected: &'static str,
     },
+    #[error(
+        "/moodcast/intensity {0} is out of range; expected 0..2 (0 = bypass, 1 = as learned, 2 = exaggerated)"
+    )]
+    Intensity(String),
+    #[error("/moodcast/emotion {0}: {1}")]
+    Style(String, String),
+}
+
+/// Which styles the OSC control port may switch to: shipped names, `neutral`, the styles
+/// prepared before the port started (the one configured), and model files by file name
+/// in `dir` (`[control] styles_dir`) only.
+#[derive(Debug, Clone, Default)]
+pub struct StylePolicy {
+    /// The styles folder, if one is configured.
+    pub dir: Option<std::path::PathBuf>,
+}
+
+impl StylePolicy {
+    /// The key to prepare for `name` (itself, or the model's path in the styles folder),
+    /// or why the port refuses it. `ready` tells whether the library has a style prepared
+    /// under a name.
+    pub fn resolve(&self, name: &str, ready: impl Fn(&str) -> bool) -> Result<String, Malformed> {
+        let refuse = |why: String| Malformed::Style(format!("{:?}", shorten(name)), why);
+        if name == NEUTRAL
+            || ready(name)
+            || crate::style::model::StyleModel::builtin_names().contains(&name)
+        {
+            return Ok(name.to_string());
+        }
+        let Some(dir) = &self.dir else {
+            return Err(refuse(
+                "not a shipped style; model files are taken from the styles folder only, and control.styles_dir is not set".into(),
+            ));
+        };
+        let plain = !name.is_empty()
+            && !name.starts_with('.')
+            && !name.contains(['/', '\\', '\0'])
+            && name.ends_with(".json");
+        if !plain {
+            return Err(refuse(format!(
+                "not a shipped style nor the file name of a model (NAME.json, no folders) in the styles folder {}",
+                dir.display()
+            )));
+        }
+        let path = dir.join(name);
+        match std::fs::symlink_metadata(&path) {
+            Ok(m) if m.file_type().is_file() => Ok(path.display().to_string()),
+            Ok(_) => Err(refuse(format!("{} is not a regular file", path.display()))),
+            Err(e) => Err(refuse(format!("{}: {e}", path.display()))),
+        }
+    }
+}
+
+/// At most 80 characters of `s`, for messages.
+fn shorten(s: &str) -> String {
+    if s.chars().count() > 80 {
+        format!("{}...", s.chars().take(80).collect::<String>())
+    } else {
+        s.to_string()
+    }
 }
 
 /// The intensity and bypass last commanded, shared by the OSC port and the keyboard so
@@ -130,10 +197,10 @@ pub fn command_of(message: &rosc::OscMessage) -> Result<ControlCommand, Malforme
                 return Err(wrong("one number (0..2)"));
             };
             let v = number(arg).ok_or_else(|| wrong("one number (0..2)"))?;
-            if v.is_finite() {
-                Ok(ControlCommand::Intensity(v.clamp(0.0, 2.0)))
+            if v.is_finite() && (0.0..=2.0).contains(&v) {
+                Ok(ControlCommand::Intensity(v))
             } else {
-                Err(wrong("a finite number (0..2)"))
+                Err(Malformed::Intensity(crate::formats::number_text(v)))
             }
         }
         "/moodcast/bypass" => match message.args.as_slice() {
@@ -274,8 +341,13 @@ pub struct ControlPort {
 }
 
 impl ControlPort {
-    /// Binds `config.bind:config.port` and starts listening.
-    pub fn start(config: &ControlConfig, sink: CommandSink) -> Result<ControlPort, ControlError> {
+    /// Binds `config.bind:config.port` and starts listening; emotion names go through
+    /// `policy`.
+    pub fn start(
+        config: &ControlConfig,
+        sink: CommandSink,
+        policy: StylePolicy,
+    ) -> Result<ControlPort, ControlError> {
         let ip: std::net::IpAddr = config.bind.parse().map_err(|_| ControlError::Address {
             bind: config.bind.clone(),
         })?;
@@ -299,7 +371,7 @@ impl ControlPort {
             let stop = stop.clone();
             std::thread::Builder::new()
                 .name("moodcast-control".into())
-                .spawn(move || listen(socket, sink, &stop))
+                .spawn(move || listen(socket, sink, &policy, &stop))
                 .map_err(|error| ControlError::Socket {
                     addr: local.to_string(),
                     error,
@@ -327,7 +399,7 @@ impl Drop for ControlPort {
     }
 }
 
-fn listen(socket: UdpSocket, sink: CommandSink, stop: &AtomicBool) {
+fn listen(socket: UdpSocket, sink: CommandSink, policy: &StylePolicy, stop: &AtomicBool) {
     let mut buf = vec![0u8; 65_536];
     let (mut commands, mut problems) = (Vec::new(), Vec::new());
     while !stop.load(Relaxed) {
@@ -357,6 +429,21 @@ fn listen(socket: UdpSocket, sink: CommandSink, stop: &AtomicBool) {
             sink.malformed(p);
         }
         for c in commands.drain(..) {
+            let c = match c {
+                ControlCommand::Emotion(name) => {
+                    match policy.resolve(&name, |n| {
+                        sink.library.as_ref().is_some_and(|l| l.get(n).is_some())
+                    }) {
+                        Ok(key) => ControlCommand::Emotion(key),
+                        Err(problem) => {
+                            sink.telemetry.control_rejected.fetch_add(1, Relaxed);
+                            sink.warn(format_args!("control: dropped a message: {problem}"));
+                            continue;
+                        }
+                    }
+                }
+                other => other,
+            };
             sink.send(c);
         }
     }
@@ -531,11 +618,23 @@ mod tests {
             (OscType::Float(1.5), 1.5),
             (OscType::Double(0.25), 0.25),
             (OscType::Int(2), 2.0),
-            (OscType::Float(7.0), 2.0),
-            (OscType::Float(-1.0), 0.0),
         ] {
             let (c, _) = parse(&message("/moodcast/intensity", vec![arg]));
             assert_eq!(c, vec![ControlCommand::Intensity(want)]);
+        }
+        for (arg, shown) in [
+            (OscType::Float(7.0), "7"),
+            (OscType::Int(-5), "-5"),
+            (OscType::Double(1e300), "1e300"),
+        ] {
+            let (c, p) = parse(&message("/moodcast/intensity", vec![arg]));
+            assert!(c.is_empty());
+            assert_eq!(
+                p[0].to_string(),
+                format!(
+                    "/moodcast/intensity {shown} is out of range; expected 0..2 (0 = bypass, 1 = as learned, 2 = exaggerated)"
+                )
+            );
         }
         for (arg, want) in [
             (OscType::Int(1), true),
@@ -588,7 +687,7 @@ mod tests {
             ),
             (
                 message("/moodcast/intensity", vec![OscType::Float(f32::NAN)]),
-                "finite",
+                "out of range; expected 0..2",
             ),
             (message("/moodcast/intensity", vec![]), "one number"),
             (
@@ -729,6 +828,7 @@ mod tests {
                 bind: "127.0.0.1".into(),
             },
             sink,
+            StylePolicy::default(),
         )
         .unwrap();
         let client = UdpSocket::bind("127.0.0.1:0").unwrap();
@@ -754,6 +854,7 @@ mod tests {
                 Arc::new(Telemetry::new()),
                 None,
             ),
+            StylePolicy::default(),
         )
         .err()
         .unwrap();

@@ -312,7 +312,7 @@ fn fixtures_convert_to_mcr_and_csv_and_back_exactly() {
     )
     .unwrap();
     let header = formats::RecordingHeader::for_clip(&clip);
-    let e = formats::FrameWriter::create(&tmp.path().join("x.bvh"), &header)
+    let e = formats::FrameWriter::create(&tmp.path().join("x.bvh"), &header, false)
         .err()
         .unwrap()
         .to_string();
@@ -322,7 +322,7 @@ fn fixtures_convert_to_mcr_and_csv_and_back_exactly() {
     );
     // The streaming writer gives the same bytes as the whole-clip writer.
     let streamed = tmp.path().join("s.mcr");
-    let mut w = formats::FrameWriter::create(&streamed, &header).unwrap();
+    let mut w = formats::FrameWriter::create(&streamed, &header, false).unwrap();
     for f in &clip.frames {
         w.write_frame(f).unwrap();
     }

@@ -50,16 +50,22 @@ pub struct ReplaySource {
     passes: u64,
 }
 
+/// Slowest replay speed (a thousandth of real time).
+pub const MIN_SPEED: f64 = 1e-3;
+
+/// Fastest paced replay speed (faster than this, use 0: as fast as possible).
+pub const MAX_SPEED: f64 = 1e3;
+
 /// Longest single sleep, so that a stop request is seen quickly.
 const SLEEP_SLICE: Duration = Duration::from_millis(20);
 
 impl ReplaySource {
     /// Prepares `clip` for replay: trims it, rebases its times to start at 0.
     pub fn new(mut clip: Clip, options: ReplayOptions) -> Result<ReplaySource, CaptureError> {
-        if !(options.speed.is_finite() && options.speed >= 0.0) {
+        if !(options.speed == 0.0 || (MIN_SPEED..=MAX_SPEED).contains(&options.speed)) {
             return Err(CaptureError::Config(format!(
-                "replay speed {} is not valid; expected a number >= 0 (1 = real time, 0 = as fast as possible)",
-                options.speed
+                "replay speed {} is not valid; expected 0 (as fast as possible) or {MIN_SPEED}..={MAX_SPEED} (1 = real time)",
+                crate::formats::number_text(options.speed)
             )));
         }
         let Some(first) = clip.frames.first().map(|f| f.time_us) else {
@@ -68,9 +74,10 @@ impl ReplaySource {
                 clip.source
             )));
         };
-        let start = first + (options.trim_start_s * 1e6).round() as i64;
+        let duration_s = clip.duration_s();
+        let start = first.saturating_add((options.trim_start_s * 1e6).round() as i64);
         let end = if options.trim_end_s > 0.0 {
-            first + (options.trim_end_s * 1e6).round() as i64
+            first.saturating_add((options.trim_end_s * 1e6).round() as i64)
         } else {
             i64::MAX
         };
@@ -78,15 +85,15 @@ impl ReplaySource {
             .retain(|f| f.time_us >= start && f.time_us <= end);
         let Some(t0) = clip.frames.first().map(|f| f.time_us) else {
             return Err(CaptureError::Config(format!(
-                "{}: no frames between {:.3} s and {} (the clip lasts {:.3} s)",
+                "{}: no frames between {} s and {} (the clip lasts {:.3} s)",
                 clip.source,
-                options.trim_start_s,
+                crate::formats::number_text(options.trim_start_s),
                 if options.trim_end_s > 0.0 {
-                    format!("{:.3} s", options.trim_end_s)
+                    format!("{} s", crate::formats::number_text(options.trim_end_s))
                 } else {
                     "the end".into()
                 },
-                clip.duration_s()
+                duration_s
             )));
         };
         for f in &mut clip.frames {
@@ -126,16 +133,20 @@ impl ReplaySource {
             return !stop.load(Ordering::Relaxed);
         }
         let started = *self.started.get_or_insert_with(Instant::now);
-        let due = started + Duration::from_secs_f64(t_us.max(0) as f64 * 1e-6 / self.options.speed);
+        // Beyond what an `Instant` can hold, the frame is never due: wait for the stop.
+        let due = Duration::try_from_secs_f64(t_us.max(0) as f64 * 1e-6 / self.options.speed)
+            .ok()
+            .and_then(|d| started.checked_add(d));
         loop {
             if stop.load(Ordering::Relaxed) {
                 return false;
             }
             let now = Instant::now();
-            if now >= due {
-                return true;
+            match due {
+                Some(due) if now >= due => return true,
+                Some(due) => std::thread::sleep((due - now).min(SLEEP_SLICE)),
+                None => std::thread::sleep(SLEEP_SLICE),
             }
-            std::thread::sleep((due - now).min(SLEEP_SLICE));
         }
     }
 

@@ -52,6 +52,12 @@ pub struct Cli {
     #[arg(short, long, global = true, display_order = 1002)]
     pub quiet: bool,
 
+    /// Largest motion file read, MiB (BVH, CSV, .mcr); bigger files are refused before
+    /// they are read. Config files, joint maps and style models have a 16 MiB limit.
+    #[arg(long, global = true, value_name = "MIB", default_value_t = 256,
+          value_parser = clap::value_parser!(u64).range(1..=1 << 20), display_order = 1003)]
+    pub max_input_mb: u64,
+
     #[command(subcommand)]
     pub command: Option<Command>,
 }
@@ -78,6 +84,7 @@ pub enum Command {
 
 /// Loads the configuration and runs the chosen subcommand (default: `stream`).
 pub fn run(cli: Cli) -> anyhow::Result<()> {
+    crate::formats::input::set_max_input_bytes(cli.max_input_mb << 20);
     let config = Config::load(cli.config.as_deref())?;
     let command = cli.command.unwrap_or_else(default_command);
     match command {

@@ -31,9 +31,13 @@ pub struct Args {
     /// `kinect` or `osc:PORT` [config: stream.source].
     #[arg(long, value_name = "kinect|osc:PORT")]
     pub source: Option<String>,
-    /// The recording to write (.mcr); replaced if it exists.
+    /// The recording to write (.mcr): a new file; an existing one (or an existing
+    /// FILE.stylized.mcr with --stylized) is refused before anything starts, unless --force.
     #[arg(long, value_name = "FILE.mcr")]
     pub out: PathBuf,
+    /// Replace an existing --out file (and FILE.stylized.mcr).
+    #[arg(long)]
+    pub force: bool,
     /// Also record the stylized output, to FILE.stylized.mcr beside --out.
     #[arg(long)]
     pub stylized: bool,
@@ -101,6 +105,19 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
     // directory for a moment (see capture::nite).
     let out =
         std::path::absolute(&args.out).with_context(|| format!("--out {}", args.out.display()))?;
+    if !args.force {
+        // Both checked before anything is created or started; the creation itself refuses
+        // a file that appears meanwhile (O_EXCL).
+        let stylized = args.stylized.then(|| stylized_path(&out));
+        for p in std::iter::once(&out).chain(stylized.as_ref()) {
+            if std::fs::symlink_metadata(p).is_ok() {
+                anyhow::bail!(
+                    "--out: {} already exists; a recording never replaces a file unless asked (--force replaces it), pick another name",
+                    p.display()
+                );
+            }
+        }
+    }
     let spec = args
         .source
         .clone()
@@ -113,6 +130,7 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
         &source.skeleton(),
         source.nominal_rate_hz(),
         &source.describe(),
+        args.force,
     )?;
     let telemetry = Arc::new(Telemetry::new());
     let (stage, output): (Box<dyn Stage>, Option<FrameHook>) =
@@ -132,6 +150,7 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
                     &source.skeleton(),
                     source.nominal_rate_hz(),
                     &source.describe(),
+                    args.force,
                 )?;
                 eprintln!("stylized output ({}): {}", stage.describe(), path.display());
                 Some(w)

@@ -65,9 +65,13 @@ pub struct StreamArgs {
     /// osceleton, vmc, vrchat, nimate. Replaces the config's [[sink]] entries.
     #[arg(long, value_name = "HOST:PORT[,SCHEMA]", value_parser = SinkConfig::parse_flag)]
     pub osc: Vec<SinkConfig>,
-    /// Also write the frames exactly as sent to FILE.mcr or FILE.csv.
+    /// Also write the frames exactly as sent to FILE.mcr or FILE.csv (a new file: an
+    /// existing one is refused unless --force).
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
+    /// Replace an existing --out file.
+    #[arg(long)]
+    pub force: bool,
     /// Also render the first --preview-seconds of input beside output: .gif or .png.
     #[arg(long, value_name = "FILE.gif|FILE.png")]
     pub preview: Option<PathBuf>,
@@ -268,7 +272,11 @@ pub fn start_controls(
     let port = if config.control.port == 0 {
         None
     } else {
-        match ControlPort::start(&config.control, sink.clone()) {
+        match ControlPort::start(
+            &config.control,
+            sink.clone(),
+            crate::control::StylePolicy::default(),
+        ) {
             Ok(p) => {
                 tracing::info!(
                     "control: OSC on {} (/moodcast/emotion s, /moodcast/intensity f, /moodcast/bypass i)",
@@ -336,6 +344,7 @@ pub fn output_writer(
     skeleton: &Arc<crate::skeleton::Skeleton>,
     rate_hz: f64,
     source: &str,
+    overwrite: bool,
 ) -> anyhow::Result<FrameHook> {
     use crate::formats::{FileKind, FrameWriter, RecordingHeader};
     if FileKind::of(path)? == FileKind::Bvh {
@@ -346,7 +355,7 @@ pub fn output_writer(
         );
     }
     let header = RecordingHeader::new(skeleton.clone(), rate_hz, source);
-    let mut w = FrameWriter::create(path, &header)?;
+    let mut w = FrameWriter::create(path, &header, overwrite)?;
     Ok(Box::new(move |f| w.write_frame(f)))
 }
 
@@ -378,6 +387,7 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
             &skeleton,
             source.nominal_rate_hz(),
             &source.describe(),
+            args.force,
         )?),
         None => None,
     };

@@ -428,6 +428,10 @@ impl<'a> Lexer<'a> {
     }
 }
 
+/// Most joints (End Sites included) a BVH hierarchy may have: real skeletons have tens
+/// (a hundred or two with fingers and face), and every later step scales with the count.
+pub const MAX_JOINTS: usize = 1024;
+
 struct Parser<'a, 'l> {
     lex: Lexer<'a>,
     label: &'l str,
@@ -584,7 +588,22 @@ impl<'a> Parser<'a, '_> {
         if frame_time_s <= 0.0 {
             return Err(self.err(
                 time_line,
-                format!("Frame Time: {frame_time_s} s is not a positive duration"),
+                format!(
+                    "Frame Time: {} s is not a positive duration",
+                    super::number_text(frame_time_s)
+                ),
+            ));
+        }
+        if frame_time_s < 1.0 / super::MAX_RATE_HZ {
+            return Err(self.err(
+                time_line,
+                format!(
+                    "Frame Time: {} s is {} frames a second; expected at most {} (a Frame Time of at least {} s)",
+                    super::number_text(frame_time_s),
+                    super::number_text(1.0 / frame_time_s),
+                    super::MAX_RATE_HZ,
+                    1.0 / super::MAX_RATE_HZ
+                ),
             ));
         }
         if !self.lex.line_is_done() {
@@ -791,13 +810,31 @@ impl<'a> Parser<'a, '_> {
         joints: &mut Vec<BvhJoint>,
         open: &mut Vec<(usize, bool, bool)>,
     ) -> Result<(), FormatError> {
+        if joints.len() >= MAX_JOINTS {
+            return Err(self.err(
+                line,
+                format!(
+                    "more than {MAX_JOINTS} joints and End Sites; expected a skeleton (people have tens of joints)"
+                ),
+            ));
+        }
         let name = if end_site {
             let base = parent.map(|p| joints[p].name.clone()).unwrap_or_default();
-            let mut name = format!("{base}_End");
-            let mut k = 2;
+            // The k-th End Site of a joint is `{base}_End{k}` (the first `{base}_End`),
+            // unless the file has a joint of that name: then the next free number.
+            let earlier = joints
+                .iter()
+                .filter(|j| j.is_end_site && j.parent == parent)
+                .count();
+            let mut k = earlier + 1;
+            let mut name = if k == 1 {
+                format!("{base}_End")
+            } else {
+                format!("{base}_End{k}")
+            };
             while joints.iter().any(|j| j.name == name) {
-                name = format!("{base}_End{k}");
                 k += 1;
+                name = format!("{base}_End{k}");
             }
             name
         } else {

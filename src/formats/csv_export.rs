@@ -315,6 +315,13 @@ pub fn parse(text: &str, label: &str) -> Result<(Clip, ReadReport), FormatError>
                 if f.body(id).is_some() {
                     return Err(err(format!("body {id} appears twice at time_s {t}")));
                 }
+                if f.bodies.len() >= super::MAX_BODIES {
+                    return Err(err(format!(
+                        "more than {} bodies at time_s {t}; expected at most {} bodies in a frame",
+                        super::MAX_BODIES,
+                        super::MAX_BODIES
+                    )));
+                }
                 f.bodies.push(body);
             }
             Some(f) if f.time_us > time_us => {

@@ -35,21 +35,103 @@ const FIELDS: usize = 1 + 4 * KINECT_JOINT_COUNT;
 pub fn read_file(path: &Path) -> Result<(Clip, ReadReport), FormatError> {
     let label = path.display().to_string();
     let text = read_text(path)?;
-    if csv_export::is_export(&text) {
-        csv_export::parse(&text, &label)
+    // A UTF-8 byte order mark (spreadsheet programs write one) is not part of the data.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
+    if csv_export::is_export(text) {
+        csv_export::parse(text, &label)
     } else {
-        parse(&text, &label)
+        parse(text, &label)
     }
 }
 
+/// A jump forward of more than this, ticks (10 s), that the next line undoes (its
+/// timestamp is back before the jump) is one bad timestamp: that line is skipped.
+const OUTLIER_JUMP_TICKS: i128 = 10 * TICKS_PER_S;
+
 /// Parses Kinect v2 CSV text (`label` names it in errors and becomes the clip's source).
-/// Lines whose timestamp is not after the previous frame's are skipped with a warning.
+/// Lines whose timestamp is not after the previous frame's are skipped with a warning, and
+/// so is a line whose timestamp jumps ahead (more than 10 s) when the next line's goes back
+/// before the jump: one absurd timestamp does not make every later line "too early".
 pub fn parse(text: &str, label: &str) -> Result<(Clip, ReadReport), FormatError> {
     let mut report = ReadReport::default();
     let mut frames: Vec<Frame> = Vec::new();
     let mut first_tick: Option<i64> = None;
     let mut last_tick = i64::MIN;
-    for (line, row) in numbered_lines(text) {
+    let mut rows = rows_of(text, label)?;
+    for k in 0..rows.len() {
+        let (line, tick) = (rows[k].0, rows[k].1);
+        let err = |message: String| FormatError::parse(label, line, message);
+        if tick <= last_tick {
+            report.warn(format!(
+                "{label}:{line}: timestamp {tick} is not after the previous frame's {last_tick}: line skipped"
+            ));
+            continue;
+        }
+        if last_tick != i64::MIN
+            && i128::from(tick) - i128::from(last_tick) > OUTLIER_JUMP_TICKS
+            && let Some((next_line, next_tick)) = rows.get(k + 1).map(|r| (r.0, r.1))
+            && next_tick > last_tick
+            && next_tick < tick
+        {
+            report.warn(format!(
+                "{label}:{line}: timestamp {tick} jumps {} s ahead of the previous frame's and line {next_line} comes back: a bad timestamp, line skipped",
+                short_seconds((i128::from(tick) - i128::from(last_tick)) as f64 / TICKS_PER_S as f64)
+            ));
+            continue;
+        }
+        last_tick = tick;
+        let t0 = *first_tick.get_or_insert(tick);
+        let elapsed = i128::from(tick) - i128::from(t0);
+        let time_us = i64::try_from((elapsed + 5) / 10)
+            .map_err(|_| err(format!("timestamp {tick} is too far from the first ({t0})")))?;
+        let nominal_seq = (elapsed * 30 + TICKS_PER_S / 2) / TICKS_PER_S;
+        let seq = match frames.last() {
+            Some(prev) => u64::try_from(nominal_seq)
+                .unwrap_or(u64::MAX)
+                .max(prev.seq + 1),
+            None => 0,
+        };
+        frames.push(Frame {
+            time_us,
+            seq,
+            bodies: vec![Body {
+                id: 0,
+                joints: std::mem::take(&mut rows[k].2),
+            }],
+            captured: None,
+            style: StyleTag::default(),
+        });
+    }
+    if frames.is_empty() {
+        return Err(FormatError::invalid(
+            label,
+            "no frames: expected lines of a timestamp and 25 × (x, y, z, tracking state), as Kinect v2 KinectReader writes them",
+        ));
+    }
+    Ok((
+        Clip {
+            skeleton: Skeleton::kinect_v2_arc(),
+            frames,
+            rate_hz: KINECT_RATE_HZ,
+            source: label.to_string(),
+        },
+        report,
+    ))
+}
+
+/// Seconds in few digits: "3.2", "1e+09".
+fn short_seconds(s: f64) -> String {
+    if s < 1e6 {
+        format!("{s:.1}")
+    } else {
+        format!("{s:.1e}")
+    }
+}
+
+/// Every frame line of `text` as (line number, timestamp, joints), in file order.
+fn rows_of(text: &str, label: &str) -> Result<Vec<(usize, i64, Vec<Joint>)>, FormatError> {
+    let mut rows = Vec::new();
+    for (line, row) in numbered_lines(text.strip_prefix('\u{feff}').unwrap_or(text)) {
         if row.trim().is_empty() {
             continue;
         }
@@ -116,47 +198,9 @@ pub fn parse(text: &str, label: &str) -> Result<(Clip, ReadReport), FormatError>
             )));
         }
 
-        let t0 = *first_tick.get_or_insert(tick);
-        if tick <= last_tick {
-            report.warn(format!(
-                "{label}:{line}: timestamp {tick} is not after the previous frame's {last_tick}: line skipped"
-            ));
-            continue;
-        }
-        last_tick = tick;
-        let elapsed = i128::from(tick) - i128::from(t0);
-        let time_us = i64::try_from((elapsed + 5) / 10)
-            .map_err(|_| err(format!("timestamp {tick} is too far from the first ({t0})")))?;
-        let nominal_seq = (elapsed * 30 + TICKS_PER_S / 2) / TICKS_PER_S;
-        let seq = match frames.last() {
-            Some(prev) => u64::try_from(nominal_seq)
-                .unwrap_or(u64::MAX)
-                .max(prev.seq + 1),
-            None => 0,
-        };
-        frames.push(Frame {
-            time_us,
-            seq,
-            bodies: vec![Body { id: 0, joints }],
-            captured: None,
-            style: StyleTag::default(),
-        });
+        rows.push((line, tick, joints));
     }
-    if frames.is_empty() {
-        return Err(FormatError::invalid(
-            label,
-            "no frames: expected lines of a timestamp and 25 × (x, y, z, tracking state), as Kinect v2 KinectReader writes them",
-        ));
-    }
-    Ok((
-        Clip {
-            skeleton: Skeleton::kinect_v2_arc(),
-            frames,
-            rate_hz: KINECT_RATE_HZ,
-            source: label.to_string(),
-        },
-        report,
-    ))
+    Ok(rows)
 }
 
 /// The confidence that stands for a Kinect tracking state.

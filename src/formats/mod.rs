@@ -14,6 +14,7 @@
 pub mod bvh;
 pub mod bvh_write;
 pub mod csv_export;
+pub mod input;
 pub mod kinect_csv;
 pub mod recording;
 
@@ -22,6 +23,27 @@ use std::path::Path;
 
 pub use csv_export::CsvWriter;
 pub use recording::{RecordingHeader, RecordingWriter};
+
+/// Highest frame rate a motion file may declare, Hz (BVH `Frame Time:` at least 0.1 ms,
+/// `.mcr` `rate_hz`): motion capture runs at up to a few hundred Hz, and the windows and
+/// buffers sized from the rate must stay small.
+pub const MAX_RATE_HZ: f64 = 10_000.0;
+
+/// Most bodies one frame of a motion file may hold (a Kinect tracks 6, the OSC source
+/// takes 16): every step after the reader works per body.
+pub const MAX_BODIES: usize = 64;
+
+/// A number for a message, in few characters whatever its size: `30`, `0.0333`, `1e300`,
+/// `-2.5e-9`, `NaN` (never hundreds of digits).
+pub fn number_text(v: f64) -> String {
+    let a = v.abs();
+    if v.is_finite() && a != 0.0 && !(1e-4..1e9).contains(&a) {
+        format!("{v:e}")
+    } else {
+        let s = format!("{v}");
+        if s.len() > 16 { format!("{v:.6}") } else { s }
+    }
+}
 
 /// An error reading or writing a motion file.
 #[derive(Debug, thiserror::Error)]
@@ -129,7 +151,7 @@ impl ReadReport {
 /// file given by mistake): the byte offset and line of the first bad byte.
 pub(crate) fn read_text(path: &Path) -> Result<String, FormatError> {
     let label = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| FormatError::io(&label, e))?;
+    let bytes = input::read_motion_file(path).map_err(|e| FormatError::io(&label, e))?;
     text_of(bytes, &label)
 }
 
@@ -199,18 +221,52 @@ pub enum FrameWriter {
     Csv(CsvWriter),
 }
 
-impl FrameWriter {
-    /// Creates (truncates) `path` and writes its header (a CSV export uses only the
-    /// header's skeleton). `.bvh` is a [`FormatError::Invalid`]: the retargeting BVH
-    /// writer needs the whole clip (bone lengths are medians over it).
-    pub fn create(path: &Path, header: &RecordingHeader) -> Result<FrameWriter, FormatError> {
-        match FileKind::of(path)? {
-            FileKind::Recording => Ok(FrameWriter::Recording(RecordingWriter::create(
-                path, header,
-            )?)),
-            FileKind::KinectCsv => Ok(FrameWriter::Csv(CsvWriter::create(path, &header.skeleton)?)),
-            FileKind::Bvh => Err(bvh_out_refused(path)),
+/// Opens `path` for writing a live output: a new file, or with `overwrite` an existing one
+/// truncated. An existing file without `overwrite` is a [`FormatError::Invalid`] and is
+/// left as it was (the check and the creation are one step: `O_EXCL`).
+pub fn create_output(path: &Path, overwrite: bool) -> Result<std::fs::File, FormatError> {
+    let label = path.display().to_string();
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true);
+    if overwrite {
+        options.create(true).truncate(true);
+    } else {
+        options.create_new(true);
+    }
+    options.open(path).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::AlreadyExists {
+            FormatError::invalid(
+                &label,
+                "already exists; a recording never replaces a file unless asked (--force replaces it), pick another name",
+            )
+        } else {
+            FormatError::io(&label, e)
         }
+    })
+}
+
+impl FrameWriter {
+    /// Creates `path` (see [`create_output`]: an existing file only with `overwrite`) and
+    /// writes its header (a CSV export uses only the header's skeleton). `.bvh` is a
+    /// [`FormatError::Invalid`]: the retargeting BVH writer needs the whole clip (bone
+    /// lengths are medians over it).
+    pub fn create(
+        path: &Path,
+        header: &RecordingHeader,
+        overwrite: bool,
+    ) -> Result<FrameWriter, FormatError> {
+        let kind = FileKind::of(path)?;
+        if kind == FileKind::Bvh {
+            return Err(bvh_out_refused(path));
+        }
+        let label = path.display().to_string();
+        let out = std::io::BufWriter::with_capacity(1 << 16, create_output(path, overwrite)?);
+        Ok(match kind {
+            FileKind::Recording => {
+                FrameWriter::Recording(RecordingWriter::new(out, header, &label)?)
+            }
+            _ => FrameWriter::Csv(CsvWriter::new(out, &header.skeleton, &label)?),
+        })
     }
 
     /// Writes one frame and flushes it.
@@ -241,14 +297,63 @@ fn bvh_out_refused(path: &Path) -> FormatError {
 /// [`recording::write_file`]), `.csv` (wide export, see [`csv_export::write_file`]) or
 /// `.bvh` (rotations retargeted from the positions, see [`bvh_write`]: centimetres, ZXY,
 /// CMU-style joint names, floor at y = 0).
+///
+/// The clip is written to a temporary file beside `path` and renamed to `path` once
+/// complete and synced, so a failure (a full disk, a clip the writer refuses) leaves no
+/// truncated `path` behind, and an existing `path` as it was.
 pub fn write_clip(path: &Path, clip: &Clip) -> Result<(), FormatError> {
-    match FileKind::of(path)? {
-        FileKind::Recording => recording::write_file(path, clip),
-        FileKind::KinectCsv => csv_export::write_file(path, clip),
+    let kind = FileKind::of(path)?;
+    write_via_temp(path, |tmp| match kind {
+        FileKind::Recording => recording::write_file(tmp, clip),
+        FileKind::KinectCsv => csv_export::write_file(tmp, clip),
         FileKind::Bvh => {
-            bvh_write::write_file(path, clip, &bvh_write::BvhWriteOptions::default()).map(|_| ())
+            bvh_write::write_file(tmp, clip, &bvh_write::BvhWriteOptions::default()).map(|_| ())
         }
+    })
+}
+
+/// Runs `write` on a temporary path beside `path` (same folder, so the rename is atomic),
+/// then renames it to `path`; on failure removes the temporary file. Errors name `path`.
+pub fn write_via_temp<T>(
+    path: &Path,
+    write: impl FnOnce(&Path) -> Result<T, FormatError>,
+) -> Result<T, FormatError> {
+    let label = path.display().to_string();
+    let name = path
+        .file_name()
+        .ok_or_else(|| FormatError::invalid(&label, "not a file name"))?
+        .to_string_lossy();
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    let tmp_label = tmp.display().to_string();
+    let renamed = |e: FormatError| match e {
+        FormatError::Io { path, error } if path == tmp_label => FormatError::Io {
+            path: label.clone(),
+            error,
+        },
+        FormatError::Parse {
+            path,
+            line,
+            message,
+        } if path == tmp_label => FormatError::Parse {
+            path: label.clone(),
+            line,
+            message,
+        },
+        FormatError::Invalid { path, message } if path == tmp_label => FormatError::Invalid {
+            path: label.clone(),
+            message,
+        },
+        other => other,
+    };
+    let result = write(&tmp).map_err(renamed).and_then(|v| {
+        std::fs::rename(&tmp, path)
+            .map(|()| v)
+            .map_err(|e| FormatError::io(&label, e))
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
     }
+    result
 }
 
 /// Reads any motion file moodcast knows, chosen by extension.

@@ -152,11 +152,12 @@ impl HeaderLine {
             )));
         }
         let rate_hz = match self.rate_hz {
-            Some(r) if r.is_finite() && r > 0.0 => r,
+            Some(r) if r.is_finite() && r > 0.0 && r <= super::MAX_RATE_HZ => r,
             other => {
                 return Err(err(format!(
-                    "rate_hz is {}, expected a positive frame rate in Hz",
-                    other.map_or("null".to_string(), |r| r.to_string())
+                    "rate_hz is {}, expected a positive frame rate in Hz, at most {}",
+                    other.map_or("null".to_string(), super::number_text),
+                    super::MAX_RATE_HZ
                 )));
             }
         };
@@ -288,7 +289,38 @@ struct FrameIn {
     time_us: i64,
     seq: u64,
     style: StyleIn,
+    #[serde(deserialize_with = "at_most_max_bodies")]
     bodies: Vec<BodyIn>,
+}
+
+/// The `bodies` array, refused past [`super::MAX_BODIES`] elements as it is read (no more
+/// is ever held in memory).
+fn at_most_max_bodies<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<BodyIn>, D::Error> {
+    struct Bounded;
+    impl<'de> serde::de::Visitor<'de> for Bounded {
+        type Value = Vec<BodyIn>;
+        fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            write!(f, "an array of at most {} bodies", super::MAX_BODIES)
+        }
+        fn visit_seq<A: serde::de::SeqAccess<'de>>(
+            self,
+            mut seq: A,
+        ) -> Result<Self::Value, A::Error> {
+            let mut bodies = Vec::new();
+            while let Some(b) = seq.next_element::<BodyIn>()? {
+                if bodies.len() == super::MAX_BODIES {
+                    return Err(serde::de::Error::custom(format_args!(
+                        "more than {} bodies in one frame; expected at most {}",
+                        super::MAX_BODIES,
+                        super::MAX_BODIES
+                    )));
+                }
+                bodies.push(b);
+            }
+            Ok(bodies)
+        }
+    }
+    d.deserialize_seq(Bounded)
 }
 
 /// Streams frames into a recording: one JSON line per frame, flushed at once.
@@ -380,16 +412,19 @@ pub fn write_file(path: &Path, clip: &Clip) -> Result<(), FormatError> {
     w.finish()
 }
 
-/// Reads a recording as a clip (its source is the header's `source`).
+/// Reads a recording as a clip. Its source is the file's path, so that later errors name
+/// the file being read (the header's `source`, where the frames first came from, is in
+/// [`read_recording`]'s header).
 pub fn read_file(path: &Path) -> Result<(Clip, ReadReport), FormatError> {
-    let (_, clip, report) = read_recording(path)?;
+    let (_, mut clip, report) = read_recording(path)?;
+    clip.source = path.display().to_string();
     Ok((clip, report))
 }
 
 /// Reads a recording with its header.
 pub fn read_recording(path: &Path) -> Result<(RecordingHeader, Clip, ReadReport), FormatError> {
     let label = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| FormatError::io(&label, e))?;
+    let bytes = super::input::read_motion_file(path).map_err(|e| FormatError::io(&label, e))?;
     parse(&bytes, &label)
 }
 
@@ -409,6 +444,8 @@ pub fn parse(
     label: &str,
 ) -> Result<(RecordingHeader, Clip, ReadReport), FormatError> {
     let mut report = ReadReport::default();
+    // A UTF-8 byte order mark (some editors write one) is not part of the header.
+    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
     if bytes.iter().all(u8::is_ascii_whitespace) {
         return Err(FormatError::invalid(
             label,
@@ -509,9 +546,14 @@ pub fn parse(
 }
 
 fn frame_of(f: FrameIn, n: usize) -> Result<Frame, String> {
-    let mut bodies = Vec::with_capacity(f.bodies.len());
+    let mut bodies: Vec<Body> = Vec::with_capacity(f.bodies.len());
     for b in f.bodies {
         let id = b.id;
+        if bodies.iter().any(|o| o.id == id) {
+            return Err(format!(
+                "body {id} appears twice in the frame; expected one entry per body id"
+            ));
+        }
         let count = |what: &str, len: usize| {
             if len == n {
                 Ok(())

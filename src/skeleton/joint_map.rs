@@ -138,10 +138,11 @@ impl JointMap {
     /// Reads a map from a TOML file.
     pub fn load(path: &Path) -> Result<JointMap, JointMapError> {
         let source_name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|error| JointMapError::Io {
-            source_name: source_name.clone(),
-            error,
-        })?;
+        let text =
+            crate::formats::input::read_small_text(path).map_err(|error| JointMapError::Io {
+                source_name: source_name.clone(),
+                error,
+            })?;
         Self::parse(&text, &source_name)
     }
 

@@ -406,7 +406,8 @@ impl PairsFile {
     /// Reads a pairs file.
     pub fn load(path: &Path) -> Result<PairsFile, LearnError> {
         let source_name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| FormatError::io(&source_name, e))?;
+        let text = crate::formats::input::read_small_text(path)
+            .map_err(|e| FormatError::io(&source_name, e))?;
         Self::parse(&text, &source_name)
     }
 

@@ -473,10 +473,11 @@ impl StyleModel {
     /// Reads a model file.
     pub fn load(path: &Path) -> Result<StyleModel, ModelError> {
         let source_name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|error| ModelError::Io {
-            source_name: source_name.clone(),
-            error,
-        })?;
+        let text =
+            crate::formats::input::read_small_text(path).map_err(|error| ModelError::Io {
+                source_name: source_name.clone(),
+                error,
+            })?;
         Self::from_json(&text, &source_name)
     }
 

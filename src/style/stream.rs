@@ -204,6 +204,9 @@ impl StreamOptions {
 }
 
 /// Why the streaming stage cannot be built.
+/// Longest streaming window, samples (16 s at 1 kHz, 546 s at 30 Hz).
+pub const MAX_WINDOW_SAMPLES: usize = 16_384;
+
 #[derive(Debug, thiserror::Error)]
 pub enum StreamError {
     /// A setting is out of range.
@@ -246,6 +249,8 @@ pub struct StreamStage {
 
 impl StreamStage {
     /// A stage for bodies of `skeleton` arriving at `rate_hz` (the source's nominal rate).
+    /// The window (`window_s · rate_hz` samples) holds at most [`MAX_WINDOW_SAMPLES`]: every
+    /// body's buffers are sized from it.
     pub fn new(
         skeleton: Arc<Skeleton>,
         rate_hz: f64,
@@ -272,6 +277,16 @@ impl StreamStage {
             });
         }
         let n = options.window_frames(rate_hz);
+        if n > MAX_WINDOW_SAMPLES {
+            return Err(StreamError::Config {
+                key: "style.window_s",
+                message: format!(
+                    "{} s at {} Hz is {n} samples; expected a window of at most {MAX_WINDOW_SAMPLES} samples (a shorter window, or a source of a lower rate)",
+                    crate::formats::number_text(options.window_s),
+                    crate::formats::number_text(rate_hz)
+                ),
+            });
+        }
         if n < 4 {
             return Err(StreamError::Config {
                 key: "style.window_s",

@@ -11,6 +11,11 @@ use crate::skeleton::{BodyFrame, Clip, KinectJoint, Skeleton};
 use glam::DVec3;
 use std::sync::Arc;
 
+/// Most seconds the gaps between a body's frames may add up to (beyond one sample per
+/// frame) before [`TrackError::Gap`]: the resampled track's memory stays proportional to
+/// the input.
+pub const MAX_TOTAL_GAP_S: f64 = 600.0;
+
 /// Why a clip cannot be analysed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TrackError {
@@ -35,6 +40,22 @@ pub enum TrackError {
         body_id: u32,
         joint: String,
         value: String,
+    },
+    /// The frames' times span far more samples than there are frames (a gap of hours, a
+    /// wrong timestamp): resampling them would take memory out of proportion to the input.
+    #[error(
+        "{source_name}: body {body_id}: frames {frame} and {next} are {gap_s} s apart, which makes {samples} samples at {rate_hz} Hz from {frames} frames; expected gaps that add up to at most {max_gap_s} s (fix the timestamps or cut the clip at the gap)"
+    )]
+    Gap {
+        source_name: String,
+        body_id: u32,
+        frame: usize,
+        next: usize,
+        gap_s: String,
+        samples: String,
+        rate_hz: String,
+        frames: usize,
+        max_gap_s: f64,
     },
     /// The body has fewer joints than the skeleton.
     #[error(
@@ -208,7 +229,29 @@ impl LocalTracks {
         let t0 = source_frames[0].0;
         let t_last = source_frames[source_frames.len() - 1].0;
         let duration_s = (t_last - t0) as f64 * 1e-6;
-        let len = ((duration_s * rate + 1e-3).floor() as usize + 1).max(2);
+        let samples = (duration_s * rate + 1e-3).floor() + 1.0;
+        // The resampled track may be longer than the frames by their gaps, up to
+        // MAX_TOTAL_GAP_S in all (beyond the frame count itself).
+        if samples > 2.0 * source_frames.len() as f64 + MAX_TOTAL_GAP_S * rate {
+            let (k, gap) = source_frames
+                .windows(2)
+                .enumerate()
+                .map(|(k, w)| (k, w[1].0 - w[0].0))
+                .max_by_key(|&(_, g)| g)
+                .unwrap_or((0, 0));
+            return Err(TrackError::Gap {
+                source_name,
+                body_id,
+                frame: k,
+                next: k + 1,
+                gap_s: crate::formats::number_text(gap as f64 * 1e-6),
+                samples: crate::formats::number_text(samples),
+                rate_hz: crate::formats::number_text(rate),
+                frames: source_frames.len(),
+                max_gap_s: MAX_TOTAL_GAP_S,
+            });
+        }
+        let len = (samples as usize).max(2);
         let pelvis_index = sk.kinect_index(KinectJoint::SpineBase);
         let mut positions = Vec::with_capacity(len * joints);
         let mut pelvis = Vec::with_capacity(len);

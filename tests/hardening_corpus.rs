@@ -1,0 +1,854 @@
+//! Issue 15's corpus: hostile and unlucky inputs, made at test time from the fixtures,
+//! each run through every command that reads it, as a child process under a memory limit
+//! (RLIMIT_AS 1 GiB) and a time limit. For every run: no panic and no abort (no signal,
+//! no "panicked", no "memory allocation"), the outcome expected (a failure whose message
+//! names the file and the line or the key, or a success), peak RSS under 256 MB and,
+//! for inputs under 1 MB, under 5 s. The figures are printed (`--nocapture`).
+
+mod cli_support;
+
+use cli_support::fixture;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Address-space limit of every run, bytes.
+const AS_LIMIT: u64 = 1 << 30;
+/// Peak RSS allowed, bytes.
+const RSS_LIMIT: u64 = 256 * 1000 * 1000;
+/// Wall time allowed for an input under 1 MB.
+const TIME_LIMIT: Duration = Duration::from_secs(5);
+/// Hard stop of a run (a hang fails the test rather than the suite).
+const KILL_AFTER: Duration = Duration::from_secs(30);
+
+/// What a run did.
+struct Run {
+    code: Option<i32>,
+    signal: Option<i32>,
+    stderr: String,
+    stdout: String,
+    rss_bytes: u64,
+    wall: Duration,
+}
+
+/// Runs the binary with `args` under the limits; waits with `wait4` for its own rusage.
+fn run(args: &[String], dir: &Path) -> Run {
+    use std::os::unix::process::CommandExt;
+    let out_path = dir.join(".stdout");
+    let err_path = dir.join(".stderr");
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_moodcast"));
+    cmd.args(args)
+        .current_dir(dir)
+        .stdin(Stdio::null())
+        .stdout(fs::File::create(&out_path).unwrap())
+        .stderr(fs::File::create(&err_path).unwrap());
+    // SAFETY: setrlimit is async-signal-safe; nothing else runs between fork and exec.
+    unsafe {
+        cmd.pre_exec(|| {
+            let lim = libc::rlimit {
+                rlim_cur: AS_LIMIT,
+                rlim_max: AS_LIMIT,
+            };
+            if libc::setrlimit(libc::RLIMIT_AS, &lim) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    let started = Instant::now();
+    let child = cmd.spawn().unwrap();
+    let pid = child.id() as libc::pid_t;
+    let mut status = 0;
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    loop {
+        // SAFETY: plain wait4 on our own child, with valid out-pointers.
+        let r = unsafe { libc::wait4(pid, &mut status, libc::WNOHANG, &mut usage) };
+        if r == pid {
+            break;
+        }
+        assert!(r == 0, "wait4: {}", std::io::Error::last_os_error());
+        if started.elapsed() > KILL_AFTER {
+            unsafe { libc::kill(pid, libc::SIGKILL) };
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let wall = started.elapsed();
+    std::mem::forget(child);
+    let (code, signal) = if libc::WIFEXITED(status) {
+        (Some(libc::WEXITSTATUS(status)), None)
+    } else {
+        (None, Some(libc::WTERMSIG(status)))
+    };
+    Run {
+        code,
+        signal,
+        stderr: fs::read_to_string(&err_path).unwrap_or_default(),
+        stdout: fs::read_to_string(&out_path).unwrap_or_default(),
+        rss_bytes: usage.ru_maxrss as u64 * 1024,
+        wall,
+    }
+}
+
+/// What a run must do.
+enum Expect {
+    /// Exit non-zero with a message holding every one of these.
+    Fails(Vec<String>),
+    /// Exit 0, stderr holding every one of these (warnings).
+    Succeeds(Vec<String>),
+}
+
+struct Case {
+    name: String,
+    args: Vec<String>,
+    input_bytes: u64,
+    expect: Expect,
+}
+
+/// Runs every case; checks and prints each; panics listing all that failed.
+fn check_all(cases: Vec<Case>, dir: &Path) {
+    let mut failures = Vec::new();
+    println!(
+        "{:<58} {:>5} {:>8} {:>8}",
+        "case (command)", "exit", "RSS MB", "ms"
+    );
+    for case in cases {
+        let r = run(&case.args, dir);
+        println!(
+            "{:<58} {:>5} {:>8.1} {:>8}",
+            format!("{} ({})", case.name, case.args[0]),
+            r.code
+                .map_or(format!("sig{}", r.signal.unwrap_or(0)), |c| c.to_string()),
+            r.rss_bytes as f64 / 1e6,
+            r.wall.as_millis()
+        );
+        let mut problems = Vec::new();
+        if let Some(s) = r.signal {
+            problems.push(format!("killed by signal {s}"));
+        }
+        for bad in ["panicked", "memory allocation", "RUST_BACKTRACE"] {
+            if r.stderr.contains(bad) {
+                problems.push(format!("stderr has {bad:?}"));
+            }
+        }
+        if r.rss_bytes >= RSS_LIMIT {
+            problems.push(format!("peak RSS {} MB", r.rss_bytes / 1_000_000));
+        }
+        if case.input_bytes < 1_000_000 && r.wall >= TIME_LIMIT {
+            problems.push(format!("took {:?}", r.wall));
+        }
+        let (want_ok, needles) = match &case.expect {
+            Expect::Fails(n) => (false, n),
+            Expect::Succeeds(n) => (true, n),
+        };
+        if r.signal.is_none() && (r.code == Some(0)) != want_ok {
+            problems.push(format!(
+                "exit {:?}, expected {}",
+                r.code,
+                if want_ok { "success" } else { "failure" }
+            ));
+        }
+        for n in needles {
+            if !r.stderr.contains(n.as_str()) {
+                problems.push(format!("stderr lacks {n:?}"));
+            }
+        }
+        if !problems.is_empty() {
+            failures.push(format!(
+                "{} {:?}: {}\n--- stderr:\n{}\n--- stdout:\n{}",
+                case.name,
+                case.args,
+                problems.join("; "),
+                tail(&r.stderr),
+                tail(&r.stdout)
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n\n"));
+}
+
+fn tail(s: &str) -> String {
+    let lines: Vec<&str> = s.lines().collect();
+    lines[lines.len().saturating_sub(8)..].join("\n")
+}
+
+fn strings(a: &[&str]) -> Vec<String> {
+    a.iter().map(|s| s.to_string()).collect()
+}
+
+/// Every command that reads a motion file, on `input` (outputs go into `dir`).
+fn every_command(input: &Path, dir: &Path) -> Vec<Vec<String>> {
+    let i = input.display().to_string();
+    let o = |name: &str| dir.join(name).display().to_string();
+    vec![
+        strings(&["inspect", &i]),
+        strings(&["convert", &i, &o("out.mcr")]),
+        strings(&["stylize", &i, "--emotion", "angry", "--out", &o("styl.mcr")]),
+        strings(&["extend", &i, "--duration", "10s", "--out", &o("ext.mcr")]),
+        strings(&["features", &i]),
+        strings(&["render", &i, "--out", &o("r.png"), "--frames", "2"]),
+        strings(&[
+            "stream",
+            "--source",
+            &i,
+            "--speed",
+            "0",
+            "--no-status",
+            "--emotion",
+            "angry",
+            "--osc",
+            &format!("127.0.0.1:{}", cli_support::free_port()),
+        ]),
+    ]
+}
+
+/// Cases of every command on `input`, each expected to fail with `needles`.
+fn all_fail(name: &str, input: &Path, dir: &Path, needles: &[&str]) -> Vec<Case> {
+    let bytes = fs::metadata(input).map(|m| m.len()).unwrap_or(0);
+    every_command(input, dir)
+        .into_iter()
+        .map(|args| Case {
+            name: name.to_string(),
+            args,
+            input_bytes: bytes,
+            expect: Expect::Fails(strings(needles)),
+        })
+        .collect()
+}
+
+fn kinect_text() -> String {
+    fs::read_to_string(fixture("kinect-v2/Ges01_wavehand.csv")).unwrap()
+}
+
+fn bvh_text() -> String {
+    fs::read_to_string(fixture("bandai-namco/dataset-1_walk-left_normal_001.bvh")).unwrap()
+}
+
+/// The Kinect fixture with line `k`'s timestamp replaced by `f(old)`.
+fn kinect_with_tick(k: usize, f: impl Fn(i64) -> String) -> String {
+    let mut out = String::new();
+    for (i, line) in kinect_text().lines().enumerate() {
+        if i == k {
+            let (tick, rest) = line.split_once(',').unwrap();
+            out += &format!("{},{rest}\n", f(tick.parse().unwrap()));
+        } else {
+            out += line;
+            out.push('\n');
+        }
+    }
+    out
+}
+
+/// The Kinect fixture with every line from `k` on shifted by `ticks`.
+fn kinect_shifted_from(k: usize, ticks: i64) -> String {
+    let mut out = String::new();
+    for (i, line) in kinect_text().lines().enumerate() {
+        let (tick, rest) = line.split_once(',').unwrap();
+        let t: i64 = tick.parse().unwrap();
+        let t = if i >= k { t + ticks } else { t };
+        out += &format!("{t},{rest}\n");
+    }
+    out
+}
+
+/// The fixture converted to `.mcr` by the binary, as text.
+fn recording_text(dir: &Path) -> String {
+    let p = dir.join("base.mcr");
+    let _ = fs::remove_file(&p);
+    let out = Command::new(env!("CARGO_BIN_EXE_moodcast"))
+        .args(["convert", &fixture("kinect-v2/Ges01_wavehand.csv")])
+        .arg(&p)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    fs::read_to_string(&p).unwrap()
+}
+
+fn write(dir: &Path, name: &str, text: impl AsRef<[u8]>) -> PathBuf {
+    let p = dir.join(name);
+    fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn rates_gaps_and_timestamps_that_would_overflow() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let bvh = bvh_text();
+    let mut cases = Vec::new();
+    // Item 2: a BVH Frame Time of 1e-300, 1e-6 and 1e-5 s; an .mcr rate of 1e300 Hz.
+    for (name, ft) in [
+        ("ft-1e-300.bvh", "1e-300"),
+        ("ft-1e-6.bvh", "0.000001"),
+        ("ft-1e-5.bvh", "0.00001"),
+    ] {
+        let i = bvh.find("Frame Time:").unwrap();
+        let end = i + bvh[i..].find('\n').unwrap();
+        let line = bvh[..i].lines().count() + 1;
+        let text = format!("{}Frame Time: {ft}{}", &bvh[..i], &bvh[end..]);
+        let p = write(dir, name, text);
+        let at = format!("{}:{line}: Frame Time:", p.display());
+        cases.extend(all_fail(name, &p, dir, &[&at, "expected at most 10000"]));
+    }
+    let rec = recording_text(dir);
+    let header_end = rec.find('\n').unwrap();
+    let header = rec[..header_end].replace("\"rate_hz\":30.0", "\"rate_hz\":1e300");
+    assert_ne!(header, rec[..header_end]);
+    let p = write(dir, "rate.mcr", format!("{header}{}", &rec[header_end..]));
+    let at = format!("{}:1: rate_hz is 1e300", p.display());
+    cases.extend(all_fail("rate-1e300.mcr", &p, dir, &[&at]));
+
+    // Item 3: one timestamp 10^16 ticks ahead (skipped: the next line comes back), and
+    // every line after 40 shifted by 10^16 ticks (31 years) or one hour.
+    let p = write(
+        dir,
+        "jump.csv",
+        kinect_with_tick(40, |t| (t + 10_000_000_000_000_000).to_string()),
+    );
+    let warn = format!("{}:41: timestamp", p.display());
+    for args in every_command(&p, dir) {
+        // `extend` refuses the wave (not a cyclic action) as it does the fixture itself.
+        let expect = if args[0] == "extend" {
+            Expect::Fails(vec![warn.clone(), "no clear period".into()])
+        } else {
+            Expect::Succeeds(vec![warn.clone(), "a bad timestamp, line skipped".into()])
+        };
+        cases.push(Case {
+            name: "one-tick-1e16.csv".into(),
+            args,
+            input_bytes: 115_000,
+            expect,
+        });
+    }
+    for (name, ticks) in [
+        ("gap-31y.csv", 10_000_000_000_000_000i64),
+        ("gap-1h.csv", 36_000_000_000),
+    ] {
+        let p = write(dir, name, kinect_shifted_from(40, ticks));
+        let label = p.display().to_string();
+        for args in every_command(&p, dir) {
+            // Reading and replaying such a file is fine; anything that resamples it onto a
+            // uniform grid must refuse, naming the file and the gap.
+            let expect = match args[0].as_str() {
+                "stylize" | "extend" => Expect::Fails(vec![label.clone(), "s apart".into()]),
+                _ => Expect::Succeeds(vec![]),
+            };
+            cases.push(Case {
+                name: name.into(),
+                args,
+                input_bytes: 115_000,
+                expect,
+            });
+        }
+    }
+    // The .mcr with a 31-year gap.
+    let mut gap = String::new();
+    for (k, line) in rec.lines().enumerate() {
+        if k > 40 {
+            let i = line.find("\"time_us\":").unwrap() + 10;
+            let j = i + line[i..].find(',').unwrap();
+            let t: i64 = line[i..j].parse().unwrap();
+            gap += &format!(
+                "{}{}{}\n",
+                &line[..i],
+                t + 1_000_000_000_000_000,
+                &line[j..]
+            );
+        } else {
+            gap += line;
+            gap.push('\n');
+        }
+    }
+    let p = write(dir, "gap-31y.mcr", gap);
+    let label = p.display().to_string();
+    for args in every_command(&p, dir) {
+        let expect = match args[0].as_str() {
+            "stylize" | "extend" => Expect::Fails(vec![label.clone(), "s apart".into()]),
+            _ => Expect::Succeeds(vec![]),
+        };
+        cases.push(Case {
+            name: "gap-31y.mcr".into(),
+            args,
+            input_bytes: 400_000,
+            expect,
+        });
+    }
+    check_all(cases, dir);
+}
+
+#[test]
+fn absurd_timestamps_lose_one_line_not_the_rest() {
+    // Item 7: one timestamp of i64::MAX keeps 153 of the 154 frames.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let p = write(
+        dir,
+        "max.csv",
+        kinect_with_tick(40, |_| i64::MAX.to_string()),
+    );
+    let out = dir.join("max.mcr");
+    let r = run(
+        &strings(&[
+            "convert",
+            &p.display().to_string(),
+            &out.display().to_string(),
+        ]),
+        dir,
+    );
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    assert!(
+        r.stderr
+            .contains(&format!("{}:41: timestamp {}", p.display(), i64::MAX)),
+        "{}",
+        r.stderr
+    );
+    let frames = fs::read_to_string(&out).unwrap().lines().count() - 1;
+    println!("i64::MAX timestamp: {frames} of 154 frames kept");
+    assert_eq!(frames, 153);
+}
+
+#[test]
+fn huge_hierarchies_and_crowds_are_refused_quickly() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let mut cases = Vec::new();
+    // Item 10: 5,000 End Sites under one joint; a 100,000-deep hierarchy.
+    let mut s = String::from(
+        "HIERARCHY\nROOT Hips\n{\nOFFSET 0 0 0\nCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n",
+    );
+    for _ in 0..5000 {
+        s += "End Site\n{\nOFFSET 0 1 0\n}\n";
+    }
+    s += "}\nMOTION\nFrames: 2\nFrame Time: 0.0333\n0 0 0 0 0 0\n0 0 0 0 0 0\n";
+    let p = write(dir, "ends.bvh", s);
+    let at = format!("{}:{}: more than 1024 joints", p.display(), 6 + 4 * 1023);
+    cases.extend(all_fail("5000-end-sites.bvh", &p, dir, &[&at]));
+    let depth = 100_000;
+    let mut s = String::from(
+        "HIERARCHY\nROOT J0\n{\nOFFSET 0 0 0\nCHANNELS 3 Xposition Yposition Zposition\n",
+    );
+    for i in 1..depth {
+        s += &format!("JOINT J{i}\n{{\nOFFSET 0 1 0\n");
+    }
+    s += "End Site\n{\nOFFSET 0 1 0\n}\n";
+    s += &"}\n".repeat(depth);
+    s += "MOTION\nFrames: 1\nFrame Time: 0.0333\n0 0 0\n";
+    let p = write(dir, "deep.bvh", s);
+    let at = format!("{}:{}: more than 1024 joints", p.display(), 6 + 3 * 1023);
+    cases.extend(all_fail("100000-deep.bvh", &p, dir, &[&at]));
+
+    // 10^6 bodies in one frame: an .mcr of a one-joint skeleton, and a wide CSV.
+    let mut s = String::from(
+        "{\"format\":\"moodcast-recording\",\"version\":1,\"skeleton\":{\"kind\":\"kinect-v2\",\"name\":\"one\",\"joints\":[{\"name\":\"SpineBase\",\"parent\":null,\"kinect\":\"SpineBase\"}]},\"rate_hz\":30.0,\"units\":\"m\",\"source\":\"x\",\"start_unix_us\":null}\n{\"time_us\":0,\"seq\":0,\"style\":{\"emotion\":null,\"intensity\":1.0},\"bodies\":[",
+    );
+    for id in 0..1_000_000 {
+        if id > 0 {
+            s.push(',');
+        }
+        s += &format!("{{\"id\":{id},\"positions\":[[0,1,2]],\"confidences\":[1],\"states\":[2]}}");
+    }
+    s += "]}\n";
+    let p = write(dir, "crowd.mcr", s);
+    let at = format!(
+        "{}:2: not a recording frame: more than 64 bodies in one frame",
+        p.display()
+    );
+    cases.extend(all_fail("10^6-bodies.mcr", &p, dir, &[&at]));
+    let mut s = String::from("time_s,body,SpineBase.x,SpineBase.y,SpineBase.z\n");
+    for id in 0..1_000_000 {
+        s += &format!("0,{id},0,1,2\n");
+    }
+    let p = write(dir, "crowd.csv", s);
+    let at = format!("{}:66: more than 64 bodies", p.display());
+    cases.extend(all_fail("10^6-bodies.csv", &p, dir, &[&at]));
+    check_all(cases, dir);
+}
+
+#[test]
+fn fifos_devices_and_huge_files_are_refused_without_reading_them() {
+    // Items 11 and 13: a FIFO, /dev/zero behind a link and a sparse 2 GiB file, as motion
+    // files, as --config, --joint-map, --emotion FILE and learn --pairs.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let fifo = dir.join("f.bvh");
+    let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    let zero = dir.join("z.bvh");
+    std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+    let big = dir.join("big.csv");
+    fs::File::create(&big).unwrap().set_len(2 << 30).unwrap();
+    let mut cases = Vec::new();
+    cases.extend(all_fail(
+        "fifo.bvh",
+        &fifo,
+        dir,
+        &[&format!(
+            "{}: a FIFO (named pipe); expected a regular file",
+            fifo.display()
+        )],
+    ));
+    cases.extend(all_fail(
+        "dev-zero.bvh",
+        &zero,
+        dir,
+        &[&format!(
+            "{}: a character device; expected a regular file",
+            zero.display()
+        )],
+    ));
+    for c in all_fail(
+        "sparse-2GiB.csv",
+        &big,
+        dir,
+        &[&format!(
+            "{}: the file is 2 GiB, over the 256 MiB limit for motion files (raise it with --max-input-mb)",
+            big.display()
+        )],
+    ) {
+        cases.push(Case {
+            input_bytes: 0,
+            ..c
+        });
+    }
+    let wave = fixture("kinect-v2/Ges01_wavehand.csv");
+    let links: Vec<(&str, PathBuf)> = vec![("fifo", fifo.clone()), ("dev-zero", zero.clone())];
+    for (what, target) in links {
+        let small = |ext: &str| {
+            let p = dir.join(format!("{what}-small.{ext}"));
+            if !p.exists() {
+                std::os::unix::fs::symlink(&target, &p).unwrap();
+            }
+            p.display().to_string()
+        };
+        let kind = if what == "fifo" {
+            "a FIFO"
+        } else {
+            "a character device"
+        };
+        let conf = small("toml");
+        cases.push(Case {
+            name: format!("{what} as --config"),
+            args: strings(&["inspect", &wave, "--config", &conf]),
+            input_bytes: 0,
+            expect: Expect::Fails(vec![conf.clone(), format!("{kind}")]),
+        });
+        let map = small("toml");
+        cases.push(Case {
+            name: format!("{what} as --joint-map"),
+            args: strings(&[
+                "inspect",
+                &fixture("bandai-namco/dataset-1_bow_normal_001.bvh"),
+                "--joint-map",
+                &map,
+            ]),
+            input_bytes: 0,
+            expect: Expect::Fails(vec![map.clone(), format!("{kind}")]),
+        });
+        let model = small("json");
+        cases.push(Case {
+            name: format!("{what} as --emotion FILE"),
+            args: strings(&[
+                "stylize",
+                &wave,
+                "--emotion",
+                &model,
+                "--out",
+                &dir.join("s.mcr").display().to_string(),
+            ]),
+            input_bytes: 0,
+            expect: Expect::Fails(vec![model.clone(), format!("{kind}")]),
+        });
+        let pairs = small("toml");
+        cases.push(Case {
+            name: format!("{what} as learn --pairs"),
+            args: strings(&[
+                "learn",
+                "--pairs",
+                &pairs,
+                "--out",
+                &dir.join("m.json").display().to_string(),
+            ]),
+            input_bytes: 0,
+            expect: Expect::Fails(vec![pairs.clone(), format!("{kind}")]),
+        });
+    }
+    // A config over the 16 MiB limit (sparse).
+    let big_conf = dir.join("big.toml");
+    fs::File::create(&big_conf)
+        .unwrap()
+        .set_len(100 << 20)
+        .unwrap();
+    cases.push(Case {
+        name: "100 MiB --config".into(),
+        args: strings(&[
+            "inspect",
+            &wave,
+            "--config",
+            &big_conf.display().to_string(),
+        ]),
+        input_bytes: 0,
+        expect: Expect::Fails(vec![
+            big_conf.display().to_string(),
+            "the file is 100 MiB, over the 16 MiB limit".into(),
+        ]),
+    });
+    // The motion limit is configurable: 1 MiB refuses the 1.1 MB fixture... of 115 KB, not.
+    cases.push(Case {
+        name: "--max-input-mb 1 on a 115 KB file".into(),
+        args: strings(&["inspect", &wave, "--max-input-mb", "1"]),
+        input_bytes: 115_000,
+        expect: Expect::Succeeds(vec![]),
+    });
+    let two = dir.join("two.csv");
+    fs::File::create(&two).unwrap().set_len(2 << 20).unwrap();
+    cases.push(Case {
+        name: "--max-input-mb 1 on a 2 MiB file".into(),
+        args: strings(&["inspect", &two.display().to_string(), "--max-input-mb", "1"]),
+        input_bytes: 0,
+        expect: Expect::Fails(vec![format!(
+            "{}: the file is 2 MiB, over the 1 MiB limit",
+            two.display()
+        )]),
+    });
+    check_all(cases, dir);
+}
+
+#[test]
+fn speeds_and_trims_that_cannot_be_timed_are_refused_by_their_flag() {
+    // Item 4 and the messages: --speed 1e-300, 300-digit numbers, a trim past the end.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let wave = fixture("kinect-v2/Ges01_wavehand.csv");
+    let mut cases = Vec::new();
+    for speed in ["1e-300", "1e300", "-1", "NaN"] {
+        cases.push(Case {
+            name: format!("--speed {speed}"),
+            args: strings(&["stream", "--source", &wave, "--speed", speed, "--no-status"]),
+            input_bytes: 115_000,
+            expect: Expect::Fails(vec!["stream.speed".into()]),
+        });
+    }
+    cases.push(Case {
+        name: "--trim-start past the end".into(),
+        args: strings(&[
+            "stream",
+            "--source",
+            &wave,
+            "--speed",
+            "0",
+            "--no-status",
+            "--trim-start",
+            "9",
+        ]),
+        input_bytes: 115_000,
+        expect: Expect::Fails(vec![format!(
+            "{wave}: no frames between 9 s and the end (the clip lasts 5."
+        )]),
+    });
+    check_all(cases, dir);
+    // No message holds a number of more than 20 digits.
+    let r = run(
+        &strings(&[
+            "stream",
+            "--source",
+            &wave,
+            "--speed",
+            "1e300",
+            "--no-status",
+        ]),
+        dir,
+    );
+    let digits = r
+        .stderr
+        .split(|c: char| !c.is_ascii_digit())
+        .map(str::len)
+        .max()
+        .unwrap_or(0);
+    assert!(digits <= 20, "{}", r.stderr);
+}
+
+#[test]
+fn byte_order_marks_and_duplicate_bodies() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let mut cases = Vec::new();
+    let p = write(dir, "bom.csv", format!("\u{feff}{}", kinect_text()));
+    cases.push(Case {
+        name: "BOM in Kinect CSV".into(),
+        args: strings(&["inspect", &p.display().to_string()]),
+        input_bytes: 115_000,
+        expect: Expect::Succeeds(vec![]),
+    });
+    let rec = recording_text(dir);
+    let p = write(dir, "bom.mcr", format!("\u{feff}{rec}"));
+    cases.push(Case {
+        name: "BOM in .mcr".into(),
+        args: strings(&["inspect", &p.display().to_string()]),
+        input_bytes: 400_000,
+        expect: Expect::Succeeds(vec![]),
+    });
+    // Line 3 holding body 0 twice.
+    let mut lines: Vec<String> = rec.lines().map(String::from).collect();
+    let i = lines[2].find("\"bodies\":[").unwrap() + 10;
+    let end = lines[2].rfind("]}").unwrap();
+    let body = lines[2][i..end].to_string();
+    lines[2] = format!("{}{body},{body}]}}", &lines[2][..i]);
+    let p = write(dir, "dup.mcr", lines.join("\n") + "\n");
+    cases.push(Case {
+        name: "duplicate body id in .mcr".into(),
+        args: strings(&["inspect", &p.display().to_string()]),
+        input_bytes: 400_000,
+        expect: Expect::Fails(vec![format!(
+            "{}:3: body 0 appears twice in the frame",
+            p.display()
+        )]),
+    });
+    check_all(cases, dir);
+}
+
+#[test]
+fn failed_writes_leave_no_truncated_output() {
+    // Item 9: a convert that fails leaves an existing output as it was and no temporary
+    // file; one that succeeds replaces it whole.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let bvh = bvh_text().replacen("JOINT Spine", "JOINT Spine,1", 1);
+    assert!(bvh.contains("Spine,1"));
+    let input = write(dir, "comma.bvh", bvh);
+    let out = write(dir, "keep.csv", "precious\n");
+    let r = run(
+        &strings(&[
+            "convert",
+            &input.display().to_string(),
+            &out.display().to_string(),
+        ]),
+        dir,
+    );
+    assert_ne!(r.code, Some(0));
+    assert!(
+        r.stderr.contains(&out.display().to_string()),
+        "{}",
+        r.stderr
+    );
+    assert_eq!(fs::read_to_string(&out).unwrap(), "precious\n");
+    let left: Vec<_> = fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+    let r = run(
+        &strings(&[
+            "convert",
+            &fixture("kinect-v2/Ges01_wavehand.csv"),
+            &out.display().to_string(),
+        ]),
+        dir,
+    );
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    assert!(
+        fs::read_to_string(&out)
+            .unwrap()
+            .starts_with("time_s,body,")
+    );
+}
+
+#[test]
+fn record_never_replaces_an_existing_recording_unless_forced() {
+    // Item 6.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let out = write(dir, "s.mcr", "precious\n");
+    let styl = write(dir, "t.stylized.mcr", "also precious\n");
+    let port = cli_support::free_port().to_string();
+    let src = format!("osc:{port}");
+    let r = run(
+        &strings(&[
+            "record",
+            "--source",
+            &src,
+            "--out",
+            &out.display().to_string(),
+            "--duration",
+            "0.3",
+            "--no-status",
+        ]),
+        dir,
+    );
+    assert_ne!(r.code, Some(0));
+    assert!(
+        r.stderr
+            .contains(&format!("{} already exists", out.display())),
+        "{}",
+        r.stderr
+    );
+    assert!(r.stderr.contains("--force"), "{}", r.stderr);
+    assert_eq!(fs::read_to_string(&out).unwrap(), "precious\n");
+    // The stylized file beside a new --out is checked before anything is created.
+    let t = dir.join("t.mcr");
+    let r = run(
+        &strings(&[
+            "record",
+            "--source",
+            &src,
+            "--out",
+            &t.display().to_string(),
+            "--stylized",
+            "--duration",
+            "0.3",
+            "--no-status",
+        ]),
+        dir,
+    );
+    assert_ne!(r.code, Some(0));
+    assert!(
+        r.stderr
+            .contains(&format!("{} already exists", styl.display())),
+        "{}",
+        r.stderr
+    );
+    assert!(!t.exists());
+    assert_eq!(fs::read_to_string(&styl).unwrap(), "also precious\n");
+    // stream --out too.
+    let r = run(
+        &strings(&[
+            "stream",
+            "--source",
+            &fixture("kinect-v2/Ges01_wavehand.csv"),
+            "--speed",
+            "0",
+            "--no-status",
+            "--out",
+            &out.display().to_string(),
+        ]),
+        dir,
+    );
+    assert_ne!(r.code, Some(0));
+    assert!(r.stderr.contains("already exists"), "{}", r.stderr);
+    assert_eq!(fs::read_to_string(&out).unwrap(), "precious\n");
+    // --force replaces.
+    let r = run(
+        &strings(&[
+            "record",
+            "--source",
+            &src,
+            "--out",
+            &out.display().to_string(),
+            "--duration",
+            "0.3",
+            "--no-status",
+            "--force",
+        ]),
+        dir,
+    );
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    assert!(
+        fs::read_to_string(&out)
+            .unwrap()
+            .starts_with("{\"format\":\"moodcast-recording\"")
+    );
+}
