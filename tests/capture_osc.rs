@@ -274,7 +274,7 @@ for j in range(25):
         }
     }
     let k = &frames[3].bodies[0];
-    assert_eq!(k.id, 9);
+    assert_eq!(k.id, moodcast::capture::osc_in::kinect_v2_osc_body_id(9));
     assert!((k.joints[24].position.x - 2.4).abs() < 1e-6);
     assert_eq!(source.stats().malformed, 0);
 }
@@ -292,6 +292,29 @@ fn ten_thousand_malformed_datagrams_are_dropped_and_counted() {
             rosc::OscType::Float(0.5),
             rosc::OscType::Float(1.5625),
         ],
+    }))
+    .unwrap();
+    // One frame of a body: a bundle of three joints (fewer would be a fragment).
+    let valid_frame = rosc::encoder::encode(&rosc::OscPacket::Bundle(rosc::OscBundle {
+        timetag: rosc::OscTime {
+            seconds: 0,
+            fractional: 1,
+        },
+        content: ["head", "neck", "torso"]
+            .into_iter()
+            .map(|name| {
+                rosc::OscPacket::Message(rosc::OscMessage {
+                    addr: "/joint".into(),
+                    args: vec![
+                        rosc::OscType::String(name.into()),
+                        rosc::OscType::Int(1),
+                        rosc::OscType::Float(0.5),
+                        rosc::OscType::Float(0.5),
+                        rosc::OscType::Float(1.5625),
+                    ],
+                })
+            })
+            .collect(),
     }))
     .unwrap();
     let sender = std::thread::spawn(move || {
@@ -371,7 +394,7 @@ fn ten_thousand_malformed_datagrams_are_dropped_and_counted() {
             }
         }
         std::thread::sleep(Duration::from_millis(50));
-        socket.send_to(&valid, addr).unwrap();
+        socket.send_to(&valid_frame, addr).unwrap();
     });
     let start = Instant::now();
     let (frames, source) = collect(source, 1, Duration::from_secs(30));
@@ -385,7 +408,7 @@ fn ten_thousand_malformed_datagrams_are_dropped_and_counted() {
     let stats = source.stats();
     assert_eq!(stats.datagrams, 10_001, "{stats:?}");
     assert_eq!(stats.malformed, 10_000, "{stats:?}");
-    assert_eq!(stats.joints, 1);
+    assert_eq!(stats.joints, 3);
     eprintln!(
         "10,000 malformed datagrams handled in {:.2} s",
         start.elapsed().as_secs_f64()

@@ -91,6 +91,60 @@ pub trait Source: Send {
     fn is_live(&self) -> bool {
         true
     }
+
+    /// The source's own counters (what it dropped and why), shared so that they can be
+    /// read while and after the pipeline runs it; `None` for sources without any.
+    fn counters(&self) -> Option<Arc<SourceCounters>> {
+        None
+    }
+}
+
+/// Counters a source keeps of what it received and dropped (the OSC source: see
+/// [`osc_in::OscStats`]), published as it runs; relaxed atomics, read at any time.
+#[derive(Debug, Default)]
+pub struct SourceCounters {
+    /// Datagrams that did not decode, messages with wrong arguments: dropped.
+    pub malformed: std::sync::atomic::AtomicU64,
+    /// Messages for addresses or joints the source does not use.
+    pub ignored: std::sync::atomic::AtomicU64,
+    /// Bodies with too few joints in a frame, left out.
+    pub fragments: std::sync::atomic::AtomicU64,
+    /// Empty frames made while the sender was silent.
+    pub idle_frames: std::sync::atomic::AtomicU64,
+    /// Complete frames dropped because nobody took them in time.
+    pub dropped_frames: std::sync::atomic::AtomicU64,
+    /// Socket errors other than time-outs.
+    pub socket_errors: std::sync::atomic::AtomicU64,
+}
+
+impl SourceCounters {
+    /// The counters by name, in a fixed order.
+    pub fn snapshot(&self) -> Vec<(&'static str, u64)> {
+        use std::sync::atomic::Ordering::Relaxed;
+        vec![
+            ("malformed", self.malformed.load(Relaxed)),
+            ("ignored", self.ignored.load(Relaxed)),
+            ("fragments", self.fragments.load(Relaxed)),
+            ("idle_frames", self.idle_frames.load(Relaxed)),
+            ("dropped_frames", self.dropped_frames.load(Relaxed)),
+            ("socket_errors", self.socket_errors.load(Relaxed)),
+        ]
+    }
+
+    /// "12 malformed, 3 ignored, ..." (the counters that are not 0; "nothing dropped").
+    pub fn report(&self) -> String {
+        let parts: Vec<String> = self
+            .snapshot()
+            .into_iter()
+            .filter(|(_, v)| *v > 0)
+            .map(|(k, v)| format!("{v} {}", k.replace('_', " ")))
+            .collect();
+        if parts.is_empty() {
+            "nothing dropped".into()
+        } else {
+            parts.join(", ")
+        }
+    }
 }
 
 use crate::config::KeyError;

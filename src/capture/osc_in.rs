@@ -18,7 +18,11 @@
 //! ([`crate::skeleton::NiteJoint::kinect`]); joints a sender did not send are filled in
 //! so that every position is finite: SpineBase as the midpoint of the hips (`Inferred`),
 //! any other joint at its nearest received ancestor (`NotTracked`, confidence 0).
-//! KinectV2-OSC tracking ids (64-bit) are folded to 32-bit body ids.
+//! The two protocols have separate body ids: OSCeleton users keep their number
+//! (0..2^31; a negative user is malformed), KinectV2-OSC tracking ids (64-bit) are folded
+//! to 31 bits with the top bit set (2^31..2^32), so `/joint head 1` and `/bodies/1/...`
+//! are two bodies. Coordinates must be floats or doubles: int and int64 arguments are
+//! malformed there (no sender writes them; a stray `/joint sihhh` is not a position).
 //!
 //! Grouping messages into frames (senders send one message per joint, OSCeleton one
 //! bundle per user per frame): the frame being assembled is closed
@@ -27,6 +31,22 @@
 //!    usual case: no added latency), or
 //! 3. after [`QUIET`] without a joint message (a body appeared, or left, or the sender
 //!    stopped).
+//!
+//! Under load (stray datagrams, a flood from another program):
+//! - a frame is never closed less than half a frame period (`capture.osc_rate_hz`) after
+//!   the previous one: a joint that repeats sooner replaces the value instead (rule 1
+//!   waits), so stray datagrams cannot split frames and the frame rate stays at most
+//!   twice the sender's;
+//! - a body with fewer than [`MIN_BODY_JOINTS`] joints in a frame is a fragment, not a
+//!   body: it is left out of the frame (counted in [`OscStats::fragments`]) and out of
+//!   the bodies the next frame is expected to cover;
+//! - when [`MAX_BODIES`] bodies are pending, a new body takes the slot of a pending one
+//!   that was not in the previous frame and has fewer joints, so a flood of made-up
+//!   bodies cannot crowd out the real one;
+//! - silence runs on the clock: from [`IDLE_AFTER`] after the last frame with bodies on,
+//!   while that frame's bodies are not known lost, an empty frame is returned every frame period (for at
+//!   most [`IDLE_TICKS_FOR`]), so that the pipeline's body timeout releases a body whose
+//!   sender went quiet, and the sinks announce it lost.
 //!
 //! The frame time is when its first message arrived (µs since the source was bound).
 //! Packets that do not decode, and known messages with the wrong arguments or non-finite
@@ -56,10 +76,48 @@ const POLL: Duration = Duration::from_millis(50);
 /// At most this many bodies per frame (more are dropped and counted as malformed).
 pub const MAX_BODIES: usize = 16;
 
+/// Fewest joints a body must have in a frame to be in it (fewer: a fragment).
+pub const MIN_BODY_JOINTS: u32 = 3;
+
+/// Silence after which empty frames are returned at the frame rate.
+pub const IDLE_AFTER: Duration = Duration::from_millis(250);
+
+/// How long after the last frame with bodies empty frames are returned.
+pub const IDLE_TICKS_FOR: Duration = Duration::from_secs(30);
+
 /// Deepest bundle nesting accepted, bundles (a bundle inside a bundle is depth 2). The
 /// check ([`nesting_ok`]) runs before decoding: `rosc` decodes nested bundles by
 /// recursion, so a datagram of thousands of nested bundles would exhaust its stack.
 pub const MAX_BUNDLE_DEPTH: usize = 8;
+
+/// Socket receive buffer asked for, bytes (the kernel may cap it at `net.core.rmem_max`):
+/// a burst of datagrams waits there rather than being dropped by the kernel.
+const RECEIVE_BUFFER_BYTES: usize = 4 << 20;
+
+/// Asks for a larger receive buffer; best effort (a smaller one only drops sooner).
+fn set_receive_buffer(socket: &UdpSocket, bytes: usize) {
+    #[cfg(unix)]
+    {
+        use std::os::fd::AsRawFd;
+        let size = bytes as libc::c_int;
+        // SAFETY: a valid socket descriptor and a pointer to a c_int of the given length.
+        let r = unsafe {
+            libc::setsockopt(
+                socket.as_raw_fd(),
+                libc::SOL_SOCKET,
+                libc::SO_RCVBUF,
+                (&size as *const libc::c_int).cast(),
+                std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+            )
+        };
+        if r != 0 {
+            tracing::debug!(
+                "osc: cannot enlarge the receive buffer: {}",
+                std::io::Error::last_os_error()
+            );
+        }
+    }
+}
 
 /// Completed frames waiting to be taken; the oldest is dropped (and counted) beyond this.
 const READY_FRAMES: usize = 8;
@@ -83,6 +141,10 @@ pub struct OscStats {
     pub dropped_frames: u64,
     /// Socket errors other than time-outs.
     pub socket_errors: u64,
+    /// Bodies left out of a frame for having fewer than [`MIN_BODY_JOINTS`] joints.
+    pub fragments: u64,
+    /// Empty frames returned while the sender was silent.
+    pub idle_frames: u64,
 }
 
 /// A user event announced by an OSCeleton-style sender.
@@ -125,6 +187,16 @@ pub struct OscSource {
     events: VecDeque<OscEvent>,
     /// `capture.osc_rate_hz`.
     rate_hz: f64,
+    /// Half a frame period: the shortest time between two frames.
+    min_frame: Duration,
+    /// When the last frame was closed.
+    last_close: Option<Instant>,
+    /// When the last frame with bodies was closed.
+    last_bodies: Option<Instant>,
+    /// When the next empty frame is due while silent.
+    next_idle: Option<Instant>,
+    /// [`OscSource::stats`] as published for the pipeline's summary.
+    published: Arc<super::SourceCounters>,
 }
 
 impl std::fmt::Debug for OscSource {
@@ -155,6 +227,7 @@ impl OscSource {
         let local = socket
             .local_addr()
             .map_err(|e| CaptureError::Device(format!("OSC socket on {addr}: {e}")))?;
+        set_receive_buffer(&socket, RECEIVE_BUFFER_BYTES);
         tracing::info!("osc: listening on {local} (OSCeleton /joint, KinectV2-OSC /bodies/...)");
         Ok(OscSource {
             socket,
@@ -173,6 +246,11 @@ impl OscSource {
             stats: OscStats::default(),
             events: VecDeque::new(),
             rate_hz: config.osc_rate_hz,
+            min_frame: Duration::from_secs_f64(0.5 / config.osc_rate_hz.clamp(1.0, 1000.0)),
+            last_close: None,
+            last_bodies: None,
+            next_idle: None,
+            published: Arc::default(),
         })
     }
 
@@ -184,6 +262,18 @@ impl OscSource {
     /// Counters since the source was bound.
     pub fn stats(&self) -> OscStats {
         self.stats
+    }
+
+    /// Copies the counters into [`OscSource::published`].
+    fn publish(&self) {
+        use std::sync::atomic::Ordering::Relaxed;
+        let (p, s) = (&self.published, &self.stats);
+        p.malformed.store(s.malformed, Relaxed);
+        p.ignored.store(s.ignored, Relaxed);
+        p.fragments.store(s.fragments, Relaxed);
+        p.idle_frames.store(s.idle_frames, Relaxed);
+        p.dropped_frames.store(s.dropped_frames, Relaxed);
+        p.socket_errors.store(s.socket_errors, Relaxed);
     }
 
     /// The user events since the last call, oldest first.
@@ -222,9 +312,15 @@ impl OscSource {
             }
         };
         self.handle_packet(packet, now, 0);
-        if self.pending_len > 0 && self.covers_expected() {
+        if self.pending_len > 0 && self.covers_expected() && self.may_close(now) {
             self.close_pending();
         }
+    }
+
+    /// Whether a frame may be closed at `now`: half a frame period after the last one.
+    fn may_close(&self, now: Instant) -> bool {
+        self.last_close
+            .is_none_or(|t| now.saturating_duration_since(t) >= self.min_frame)
     }
 
     fn handle_packet(&mut self, packet: OscPacket, now: Instant, depth: usize) {
@@ -298,12 +394,14 @@ impl OscSource {
             .position(|b| b.id == body)
         {
             Some(i) => {
-                if self.pending[i].received & bit != 0 {
+                if self.pending[i].received & bit == 0 || !self.may_close(now) {
+                    // A repeat sooner than half a frame after the last frame replaces
+                    // the value: stray datagrams do not split frames.
+                    i
+                } else {
                     // Rule 1: the sender has moved on to its next frame.
                     self.close_pending();
                     self.start_body(body)
-                } else {
-                    i
                 }
             }
             None => self.start_body(body),
@@ -326,7 +424,25 @@ impl OscSource {
     /// frame is full).
     fn start_body(&mut self, id: u32) -> usize {
         if self.pending_len >= MAX_BODIES {
-            return MAX_BODIES;
+            // Full: a body of the previous frame takes the slot of the pending body with
+            // the fewest joints that was not in it; a body that was not either only
+            // takes the slot of such a body that is still a fragment.
+            let newcomer_expected = self.expected.iter().any(|(b, _)| *b == id);
+            let victim = self.pending[..self.pending_len]
+                .iter()
+                .enumerate()
+                .filter(|(_, b)| !self.expected.iter().any(|(e, _)| *e == b.id))
+                .filter(|(_, b)| newcomer_expected || b.received.count_ones() < MIN_BODY_JOINTS)
+                .min_by_key(|(_, b)| b.received.count_ones())
+                .map(|(i, _)| i);
+            let Some(v) = victim else {
+                return MAX_BODIES;
+            };
+            self.stats.fragments += 1;
+            let b = &mut self.pending[v];
+            b.id = id;
+            b.received = 0;
+            return v;
         }
         if self.pending_len == self.pending.len() {
             self.pending.push(PendingBody {
@@ -353,22 +469,37 @@ impl OscSource {
             })
     }
 
-    /// Turns the pending bodies into a ready frame.
+    /// Turns the pending bodies into a ready frame (fragments left out; no frame when
+    /// nothing but fragments was pending).
     fn close_pending(&mut self) {
         if self.pending_len == 0 {
             return;
         }
-        let started = self.pending_started.take().unwrap_or_else(Instant::now);
+        let now = Instant::now();
+        let started = self.pending_started.take().unwrap_or(now);
+        let whole = self.pending[..self.pending_len]
+            .iter()
+            .filter(|b| b.received.count_ones() >= MIN_BODY_JOINTS)
+            .count();
+        self.stats.fragments += (self.pending_len - whole) as u64;
+        if whole == 0 {
+            self.pending_len = 0;
+            return;
+        }
+        self.last_close = Some(now);
+        self.last_bodies = Some(now);
+        self.next_idle = None;
         let mut frame = self.spare.pop().unwrap_or_default();
         frame.time_us = started.saturating_duration_since(self.started).as_micros() as i64;
         frame.seq = self.seq;
         self.seq += 1;
         frame.captured = None;
         frame.style = Default::default();
-        frame.bodies.resize_with(self.pending_len, Body::default);
+        frame.bodies.resize_with(whole, Body::default);
         self.expected.clear();
         for (pending, body) in self.pending[..self.pending_len]
             .iter()
+            .filter(|b| b.received.count_ones() >= MIN_BODY_JOINTS)
             .zip(frame.bodies.iter_mut())
         {
             body.id = pending.id;
@@ -378,6 +509,36 @@ impl OscSource {
             self.expected.push((pending.id, pending.received));
         }
         self.pending_len = 0;
+        self.push_ready(frame);
+    }
+
+    /// An empty frame at `now` while the sender is silent.
+    fn idle_frame(&mut self, now: Instant) {
+        let mut frame = self.spare.pop().unwrap_or_default();
+        frame.time_us = now.saturating_duration_since(self.started).as_micros() as i64;
+        frame.seq = self.seq;
+        self.seq += 1;
+        frame.captured = None;
+        frame.style = Default::default();
+        frame.bodies.clear();
+        self.last_close = Some(now);
+        self.stats.idle_frames += 1;
+        self.push_ready(frame);
+    }
+
+    /// When the next empty frame is due (None: no ticking now).
+    fn idle_due(&mut self) -> Option<Instant> {
+        if self.pending_len > 0 || self.expected.is_empty() {
+            return None;
+        }
+        let last_bodies = self.last_bodies?;
+        if last_bodies.elapsed() > IDLE_TICKS_FOR {
+            return None;
+        }
+        Some(*self.next_idle.get_or_insert(last_bodies + IDLE_AFTER))
+    }
+
+    fn push_ready(&mut self, frame: Frame) {
         if self.ready.len() >= READY_FRAMES
             && let Some(old) = self.ready.pop_front()
         {
@@ -448,6 +609,12 @@ enum Parsed {
     Malformed,
 }
 
+/// The body id of a KinectV2-OSC tracking id: folded to 31 bits, top bit set (OSCeleton
+/// users are below 2^31).
+pub fn kinect_v2_osc_body_id(tracking_id: u64) -> u32 {
+    ((tracking_id ^ (tracking_id >> 32)) as u32 & 0x7fff_ffff) | 0x8000_0000
+}
+
 /// An OSC number argument (float, double, int or long) as `f64`.
 pub(crate) fn number(a: &OscType) -> Option<f64> {
     match a {
@@ -496,6 +663,15 @@ fn joint_with_confidence(position: DVec3, confidence: f32) -> Joint {
     }
 }
 
+/// A coordinate argument: a float or a double (ints are not positions).
+fn coordinate(a: &OscType) -> Option<f64> {
+    match a {
+        OscType::Float(v) => Some(*v as f64),
+        OscType::Double(v) => Some(*v),
+        _ => None,
+    }
+}
+
 /// `/joint s i f f f [f]`.
 fn parse_osceleton_joint(args: &[OscType]) -> Parsed {
     let (name, user, coords, confidence) = match args {
@@ -503,8 +679,14 @@ fn parse_osceleton_joint(args: &[OscType]) -> Parsed {
         [OscType::String(n), OscType::Int(u), x, y, z, c] => (n, *u, [x, y, z], Some(c)),
         _ => return Parsed::Malformed,
     };
-    let (Some(x), Some(y), Some(z)) = (number(coords[0]), number(coords[1]), number(coords[2]))
-    else {
+    if user < 0 {
+        return Parsed::Malformed;
+    }
+    let (Some(x), Some(y), Some(z)) = (
+        coordinate(coords[0]),
+        coordinate(coords[1]),
+        coordinate(coords[2]),
+    ) else {
         return Parsed::Malformed;
     };
     let confidence = match confidence.map(number) {
@@ -555,8 +737,11 @@ fn parse_kinect_v2_osc(addr: &str, args: &[OscType]) -> Parsed {
         [x, y, z, OscType::String(s)] => ([x, y, z], Some(s.as_str())),
         _ => return Parsed::Malformed,
     };
-    let (Some(x), Some(y), Some(z)) = (number(coords[0]), number(coords[1]), number(coords[2]))
-    else {
+    let (Some(x), Some(y), Some(z)) = (
+        coordinate(coords[0]),
+        coordinate(coords[1]),
+        coordinate(coords[2]),
+    ) else {
         return Parsed::Malformed;
     };
     if !(x.is_finite() && y.is_finite() && z.is_finite()) {
@@ -572,7 +757,7 @@ fn parse_kinect_v2_osc(addr: &str, args: &[OscType]) -> Parsed {
         return Parsed::Ignored;
     };
     Parsed::Joint {
-        body: (id ^ (id >> 32)) as u32,
+        body: kinect_v2_osc_body_id(id),
         joint,
         value: Joint {
             position: DVec3::new(x, y, z),
@@ -596,6 +781,10 @@ impl Source for OscSource {
         format!("osc:{} on {}", self.local.port(), self.local.ip())
     }
 
+    fn counters(&self) -> Option<Arc<super::SourceCounters>> {
+        Some(self.published.clone())
+    }
+
     fn next_frame_into(
         &mut self,
         stop: &AtomicBool,
@@ -606,14 +795,19 @@ impl Source for OscSource {
                 std::mem::swap(frame, &mut ready);
                 self.spare.push(ready);
                 self.stats.frames += 1;
+                self.publish();
                 return Ok(true);
             }
             if stop.load(Ordering::Relaxed) {
+                self.publish();
                 return Ok(false);
             }
             let wait = match self.last_joint_at {
                 Some(t) if self.pending_len > 0 => {
-                    let left = QUIET.saturating_sub(t.elapsed());
+                    let since_close = self.last_close.map_or(self.min_frame, |c| c.elapsed());
+                    let left = QUIET
+                        .saturating_sub(t.elapsed())
+                        .max(self.min_frame.saturating_sub(since_close));
                     if left.is_zero() {
                         // Rule 3.
                         self.close_pending();
@@ -621,7 +815,22 @@ impl Source for OscSource {
                     }
                     left.max(Duration::from_millis(1))
                 }
-                _ => POLL,
+                _ => match self.idle_due() {
+                    Some(due) => {
+                        let now = Instant::now();
+                        if now >= due {
+                            self.idle_frame(now);
+                            self.next_idle = Some(
+                                due + Duration::from_secs_f64(
+                                    1.0 / self.rate_hz.clamp(1.0, 1000.0),
+                                ),
+                            );
+                            continue;
+                        }
+                        (due - now).clamp(Duration::from_millis(1), POLL)
+                    }
+                    None => POLL,
+                },
             };
             // A zero timeout would block forever; `wait` is at least 1 ms.
             if let Err(e) = self.socket.set_read_timeout(Some(wait)) {
@@ -636,7 +845,10 @@ impl Source for OscSource {
                     if matches!(
                         e.kind(),
                         ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
-                    ) => {}
+                    ) =>
+                {
+                    self.publish()
+                }
                 Err(e) => {
                     // E.g. ICMP errors surfaced on the socket: not fatal for a listener.
                     self.stats.socket_errors += 1;
@@ -788,7 +1000,7 @@ mod tests {
             panic!("not a joint")
         };
         let id: u64 = 72057594037928123;
-        assert_eq!(body, (id ^ (id >> 32)) as u32);
+        assert_eq!(body, ((id ^ (id >> 32)) as u32 & 0x7fff_ffff) | 0x8000_0000);
         assert_eq!(joint, KinectJoint::ElbowLeft);
         assert_eq!(
             (value.state, value.confidence),
@@ -900,8 +1112,11 @@ mod tests {
     fn lost_users_are_no_longer_expected() {
         let mut src = source();
         let t = Instant::now();
-        src.handle_packet(joint_msg("head", 1, 0.1), t, 0);
-        src.handle_packet(joint_msg("head", 2, 0.1), t, 0);
+        for user in [1, 2] {
+            for name in ["head", "neck", "torso"] {
+                src.handle_packet(joint_msg(name, user, 0.1), t, 0);
+            }
+        }
         src.close_pending();
         assert_eq!(src.expected.len(), 2);
         src.handle_packet(
@@ -917,8 +1132,98 @@ mod tests {
             src.drain_events().collect::<Vec<_>>(),
             vec![OscEvent::LostUser(2)]
         );
-        src.handle_packet(joint_msg("head", 1, 0.2), t, 0);
+        for name in ["head", "neck", "torso"] {
+            src.handle_packet(joint_msg(name, 1, 0.2), t, 0);
+        }
         assert!(src.covers_expected());
+    }
+
+    #[test]
+    fn stray_joints_neither_split_frames_nor_become_bodies() {
+        let mut src = source();
+        let t = Instant::now();
+        let names = ["head", "neck", "torso", "l_shoulder", "r_shoulder"];
+        for name in names {
+            src.handle_packet(joint_msg(name, 1, 0.1), t, 0);
+        }
+        src.close_pending();
+        assert_eq!(src.ready.len(), 1);
+        // Right after that frame: a stray repeat of body 1's head and a one-joint body 7.
+        src.handle_packet(joint_msg("head", 1, 9.0), t, 0);
+        src.handle_packet(joint_msg("head", 7, 9.0), t, 0);
+        // The real next frame, sooner than half a period after the last: head repeats
+        // again, which replaces the value rather than closing a frame of one joint.
+        for name in names {
+            src.handle_packet(joint_msg(name, 1, 0.2), t, 0);
+        }
+        assert_eq!(src.ready.len(), 1);
+        assert!(src.covers_expected());
+        src.close_pending();
+        assert_eq!(src.ready.len(), 2);
+        let f = &src.ready[1];
+        assert_eq!(f.bodies.len(), 1, "body 7 is a fragment");
+        assert_eq!(f.bodies[0].id, 1);
+        assert_eq!(src.stats.fragments, 1);
+        assert_eq!(src.expected.len(), 1);
+    }
+
+    #[test]
+    fn a_full_frame_of_made_up_bodies_does_not_crowd_out_the_real_one() {
+        let mut src = source();
+        let t = Instant::now();
+        let names = ["head", "neck", "torso", "l_shoulder"];
+        for name in names {
+            src.handle_packet(joint_msg(name, 1, 0.1), t, 0);
+        }
+        src.close_pending();
+        // 16 made-up bodies first, then the real one.
+        for user in 100..100 + MAX_BODIES as i32 {
+            src.handle_packet(joint_msg("head", user, 0.1), t, 0);
+        }
+        for name in names {
+            src.handle_packet(joint_msg(name, 1, 0.2), t, 0);
+        }
+        src.close_pending();
+        let f = src.ready.back().unwrap();
+        assert_eq!(f.bodies.iter().map(|b| b.id).collect::<Vec<_>>(), vec![1]);
+    }
+
+    #[test]
+    fn int_coordinates_are_malformed_and_the_protocols_have_their_own_ids() {
+        let args = vec![
+            s("head"),
+            OscType::Int(1),
+            OscType::Long(1),
+            OscType::Long(2),
+            OscType::Long(3),
+        ];
+        assert_eq!(parse_osceleton_joint(&args), Parsed::Malformed);
+        let args = vec![
+            s("head"),
+            OscType::Int(-1),
+            OscType::Float(0.5),
+            OscType::Float(0.5),
+            OscType::Float(1.0),
+        ];
+        assert_eq!(parse_osceleton_joint(&args), Parsed::Malformed);
+        let Parsed::Joint { body, .. } = parse_kinect_v2_osc(
+            "/bodies/1/joints/Head",
+            &[
+                OscType::Float(0.0),
+                OscType::Float(0.0),
+                OscType::Float(2.0),
+            ],
+        ) else {
+            panic!()
+        };
+        assert_eq!(body, 0x8000_0001);
+        assert_eq!(
+            parse_kinect_v2_osc(
+                "/bodies/1/joints/Head",
+                &[OscType::Int(0), OscType::Int(0), OscType::Int(2)]
+            ),
+            Parsed::Malformed
+        );
     }
 
     /// `inner` wrapped in `levels` bundles.

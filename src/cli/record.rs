@@ -182,6 +182,7 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
         source.describe(),
         out.display()
     );
+    let source_counters = source.counters();
     let summary = pipeline::run(
         source,
         stage,
@@ -197,6 +198,9 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
         telemetry,
     )?;
     eprintln!("{}", summary.report());
+    if let Some(c) = &source_counters {
+        eprintln!("source {}: {}", summary.source, c.report());
+    }
     eprintln!(
         "recorded {} frames to {}",
         summary.telemetry.captured,

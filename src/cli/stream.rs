@@ -418,6 +418,7 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
         None => None,
     };
     let stop = stop_on_ctrl_c();
+    let source_counters = source.counters();
     tracing::info!("source: {}", source.describe());
     for s in &sinks {
         tracing::info!("target: {}", s.label());
@@ -438,6 +439,9 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
     )?;
     drop(controls);
     eprintln!("{}", summary.report());
+    if let Some(c) = &source_counters {
+        eprintln!("source {}: {}", summary.source, c.report());
+    }
     if let Some((path, input, sent, rate_hz, label)) = preview {
         let take = |b: &SharedPreview| {
             b.lock()
@@ -465,7 +469,16 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
         }
     }
     if let Some(p) = &args.stats_json {
-        let json = serde_json::to_string_pretty(&summary).context("encoding the summary")?;
+        let mut value = serde_json::to_value(&summary).context("encoding the summary")?;
+        if let (Some(c), Some(map)) = (&source_counters, value.as_object_mut()) {
+            let counters: serde_json::Map<String, serde_json::Value> = c
+                .snapshot()
+                .into_iter()
+                .map(|(k, v)| (k.to_string(), v.into()))
+                .collect();
+            map.insert("source_counters".into(), counters.into());
+        }
+        let json = serde_json::to_string_pretty(&value).context("encoding the summary")?;
         std::fs::write(p, json + "\n").with_context(|| format!("writing {}", p.display()))?;
     }
     Ok(())
