@@ -461,3 +461,103 @@ fn int64_arguments_are_not_coordinates() {
     );
     assert!(stderr.contains("malformed"), "{stderr}");
 }
+
+/// Head messages of body 1 as (x, y, z, state), in arrival order.
+fn head_track(sock: &UdpSocket, until: Instant, out: &mut Vec<[f32; 4]>) {
+    let mut buf = [0u8; 65536];
+    while Instant::now() < until {
+        let Ok(n) = sock.recv(&mut buf) else { continue };
+        let Ok((_, packet)) = rosc::decoder::decode_udp(&buf[..n]) else {
+            continue;
+        };
+        let mut pending = vec![packet];
+        while let Some(p) = pending.pop() {
+            match p {
+                OscPacket::Bundle(b) => pending.extend(b.content.into_iter().rev()),
+                OscPacket::Message(m) => {
+                    if let (
+                        "/moodcast/joint",
+                        [
+                            OscType::Int(1),
+                            OscType::String(name),
+                            OscType::Float(x),
+                            OscType::Float(y),
+                            OscType::Float(z),
+                            _,
+                            OscType::Int(state),
+                        ],
+                    ) = (m.addr.as_str(), m.args.as_slice())
+                        && name == "Head"
+                    {
+                        out.push([*x, *y, *z, *state as f32]);
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn one_outlier_holds_the_joint_for_one_frame_not_the_window() {
+    // Item 16: in a styled stream (a 2 s window), one frame whose head is at 3e38 mm
+    // (a float's largest decade) and, later, one at 1e13 mm (1e10 m).
+    let s = start("angry");
+    let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mut heads = Vec::new();
+    let t0 = Instant::now();
+    for k in 0..240u32 {
+        let t = k as f64 / 30.0;
+        let mut b = body_bundle(1, t);
+        if k == 90 || k == 160 {
+            let z = if k == 90 { 3e38f32 } else { 1e13 };
+            let head = message(
+                "/joint",
+                vec![
+                    OscType::String("head".into()),
+                    OscType::Int(1),
+                    OscType::Float(0.0),
+                    OscType::Float(700.0),
+                    OscType::Float(z),
+                ],
+            );
+            b = rosc::encoder::encode(&OscPacket::Bundle(OscBundle {
+                timetag: OscTime {
+                    seconds: 0,
+                    fractional: 1,
+                },
+                content: vec![rosc::decoder::decode_udp(&head).unwrap().1]
+                    .into_iter()
+                    .chain(match rosc::decoder::decode_udp(&b).unwrap().1 {
+                        OscPacket::Bundle(x) => x.content.into_iter().skip(1).collect::<Vec<_>>(),
+                        other => vec![other],
+                    })
+                    .collect(),
+            }))
+            .unwrap();
+        }
+        sock.send_to(&b, ("127.0.0.1", s.input)).unwrap();
+        head_track(
+            &s.receiver,
+            t0 + Duration::from_secs_f64((k + 1) as f64 / 30.0),
+            &mut heads,
+        );
+    }
+    head_track(
+        &s.receiver,
+        Instant::now() + Duration::from_millis(300),
+        &mut heads,
+    );
+    let _ = stop(s);
+    let far = heads
+        .iter()
+        .filter(|h| h[..3].iter().any(|v| v.abs() > 10.0))
+        .count();
+    let blank = heads.iter().filter(|h| h[3] == 0.0).count();
+    println!(
+        "outliers: {} head messages, {far} beyond 10 m, {blank} not tracked (two outlier frames)",
+        heads.len()
+    );
+    assert!(heads.len() > 150, "{}", heads.len());
+    assert_eq!(far, 0);
+    assert!(blank <= 2, "{blank} frames without the head");
+}

@@ -142,6 +142,22 @@ pub struct OutputContext<'a> {
     pub period_s: f64,
 }
 
+/// Farthest a joint may be from the origin, metres: beyond, a position is impossible
+/// (the Kinect sees 8 m; any room-scale tracker stays well within this).
+pub const MAX_POSITION_M: f64 = 100.0;
+
+/// Fastest a joint may move relative to the pelvis, m/s (a pitched ball's hand is about
+/// 20 m/s): a faster jump is held for one frame.
+pub const MAX_SPEED_M_S: f64 = 50.0;
+
+/// Jitter allowed on top of [`MAX_SPEED_M_S`] per frame, metres.
+const JUMP_SLACK_M: f64 = 0.5;
+
+/// A position that a body's joint can have: finite and within [`MAX_POSITION_M`].
+fn plausible(p: DVec3) -> bool {
+    p.abs().max_element() <= MAX_POSITION_M
+}
+
 /// One body slot.
 pub struct BodySlot {
     /// The body's id while the slot is taken.
@@ -170,6 +186,8 @@ pub struct BodySlot {
     rec_head: usize,
     last_good: Vec<DVec3>,
     has_good: Vec<bool>,
+    /// Per joint: the last frame's position was held for moving impossibly fast.
+    jumped: Vec<bool>,
     cur_local: Vec<DVec3>,
     cur_joints: Vec<Joint>,
     last_frame: Option<BodyFrame>,
@@ -222,6 +240,7 @@ impl BodySlot {
             rec_head: 0,
             last_good: vec![DVec3::ZERO; j],
             has_good: vec![false; j],
+            jumped: vec![false; j],
             cur_local: vec![DVec3::ZERO; j],
             cur_joints: vec![Joint::default(); j],
             last_frame: None,
@@ -275,7 +294,7 @@ impl BodySlot {
     fn frame_of(layout: &Layout, joints: &[Joint]) -> Option<BodyFrame> {
         let reliable = |i: Option<usize>| {
             i.and_then(|i| joints.get(i))
-                .filter(|j| j.is_reliable())
+                .filter(|j| j.is_reliable() && plausible(j.position))
                 .map(|j| j.position)
         };
         let (l, r) = (reliable(layout.hip_left)?, reliable(layout.hip_right)?);
@@ -312,9 +331,29 @@ impl BodySlot {
         self.last_frame = Some(frame);
         self.held = 0;
         let t = frame.transform();
+        let dt_s = if restart {
+            f64::INFINITY
+        } else {
+            (time_us - self.last_seen_us) as f64 * 1e-6
+        };
+        let mut impossible = false;
         for &j in &layout.order {
             let input = body.joints[j];
-            let local = if input.is_reliable() {
+            // Physically impossible input is held like an unreliable joint: a position
+            // beyond MAX_POSITION_M always, a jump faster than MAX_SPEED_M_S from the
+            // last reliable position for one frame (a second one in a row is believed:
+            // the joint did get there).
+            let mut reliable = input.is_reliable() && plausible(input.position);
+            if reliable && self.has_good[j] && dt_s.is_finite() {
+                let step = (t.to_local(input.position) - self.last_good[j]).length();
+                let too_fast = step > MAX_SPEED_M_S * dt_s.max(0.0) + JUMP_SLACK_M;
+                reliable = !too_fast || self.jumped[j];
+                self.jumped[j] = too_fast && !self.jumped[j];
+            } else {
+                self.jumped[j] = false;
+            }
+            impossible |= input.is_reliable() && !reliable;
+            let local = if reliable {
                 let p = t.to_local(input.position);
                 self.last_good[j] = p;
                 self.has_good[j] = true;
@@ -324,7 +363,7 @@ impl BodySlot {
                 if !self.has_good[j] {
                     // Never seen reliably: start from its own first finite position, or
                     // its parent's, and hold that.
-                    self.last_good[j] = if input.position.is_finite() {
+                    self.last_good[j] = if plausible(input.position) {
                         t.to_local(input.position)
                     } else {
                         match layout.skeleton.joints()[j].parent {
@@ -338,9 +377,10 @@ impl BodySlot {
             };
             self.cur_local[j] = local;
             let mut out = input;
-            if !input.is_reliable() {
+            if !reliable {
                 out.position = t.to_world(local);
-                if !input.position.is_finite() {
+                if !input.position.is_finite() || input.is_reliable() {
+                    // Non-finite, or reliable by its state but impossible: not tracked.
                     out.state = TrackingState::NotTracked;
                     out.confidence = 0.0;
                 }
@@ -370,6 +410,7 @@ impl BodySlot {
         self.latest_g = g;
         self.last_seen_us = time_us;
         if self.size_count < layout.n
+            && !impossible
             && let Some(s) = body_size_m(&layout.skeleton, std::iter::once(body))
         {
             self.size_sum += s;
