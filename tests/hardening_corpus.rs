@@ -649,6 +649,12 @@ fn speeds_and_trims_that_cannot_be_timed_are_refused_by_their_flag() {
             "{wave}: no frames between 9 s and the end (the clip lasts 5."
         )]),
     });
+    cases.push(Case {
+        name: "osc:0".into(),
+        args: strings(&["stream", "--source", "osc:0", "--no-status"]),
+        input_bytes: 0,
+        expect: Expect::Fails(vec!["osc:0: expected a UDP port number (1..65535)".into()]),
+    });
     check_all(cases, dir);
     // No message holds a number of more than 20 digits.
     let r = run(

@@ -228,8 +228,13 @@ fn real_sender(input: u16, seconds: f64) -> std::thread::JoinHandle<u64> {
 }
 
 /// Stops the stream with SIGINT and returns its stats JSON and stderr.
-fn stop(mut s: Stream) -> (serde_json::Value, String) {
-    unsafe { libc::kill(s.child.id() as i32, libc::SIGINT) };
+fn stop(s: Stream) -> (serde_json::Value, String) {
+    stop_with(s, libc::SIGINT)
+}
+
+/// Stops the stream with `signal` and returns its stats JSON and stderr.
+fn stop_with(mut s: Stream, signal: i32) -> (serde_json::Value, String) {
+    unsafe { libc::kill(s.child.id() as i32, signal) };
     let out = s.child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(out.status.success(), "{stderr}");
@@ -560,4 +565,29 @@ fn one_outlier_holds_the_joint_for_one_frame_not_the_window() {
     assert!(heads.len() > 150, "{}", heads.len());
     assert_eq!(far, 0);
     assert!(blank <= 2, "{blank} frames without the head");
+}
+
+#[test]
+fn sigterm_and_sighup_stop_with_the_summary_and_stats() {
+    for (name, signal) in [("SIGTERM", libc::SIGTERM), ("SIGHUP", libc::SIGHUP)] {
+        let s = start("neutral");
+        let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let mut seen = Seen::default();
+        for k in 0..15 {
+            sock.send_to(&body_bundle(1, k as f64 / 30.0), ("127.0.0.1", s.input))
+                .unwrap();
+            receive(
+                &s.receiver,
+                Instant::now() + Duration::from_millis(33),
+                &mut seen,
+            );
+        }
+        let (stats, stderr) = stop_with(s, signal);
+        assert!(stderr.contains("frames captured"), "{name}: {stderr}");
+        assert!(
+            stats["telemetry"]["captured"].as_u64().unwrap() >= 10,
+            "{name}: {stats}"
+        );
+        assert_eq!(stats["interrupted"], true, "{name}");
+    }
 }

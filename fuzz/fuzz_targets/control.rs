@@ -1,6 +1,6 @@
 //! The control port's datagram parser (`/moodcast/emotion s`, `/moodcast/intensity f`,
 //! `/moodcast/bypass i`, in bundles or not): any bytes must give commands and/or counted
-//! problems, never a panic or a stack overflow; every intensity is finite.
+//! problems, never a panic or a stack overflow; every intensity is in 0..=2.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
@@ -12,7 +12,7 @@ fuzz_target!(|data: &[u8]| {
     parse_datagram(data, &mut commands, &mut problems);
     for c in &commands {
         if let ControlCommand::Intensity(a) = c {
-            assert!(a.is_finite());
+            assert!((0.0..=2.0).contains(a), "{a}");
         }
     }
     for p in &problems {

@@ -204,7 +204,9 @@ pub fn open_live_source(
     let port = spec.strip_prefix("osc:")?;
     Some(
         port.parse::<u16>()
-            .map_err(|_| {
+            .ok()
+            .filter(|&p| p != 0)
+            .ok_or_else(|| {
                 CaptureError::Config(format!(
                     "osc:{port}: expected a UDP port number (1..65535), e.g. osc:7110"
                 ))

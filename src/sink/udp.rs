@@ -51,9 +51,20 @@ impl UdpSender {
         };
         let socket_error = |e: io::Error| SinkError::Socket {
             target: target.to_string(),
-            message: e.to_string(),
+            message: if e.kind() == io::ErrorKind::PermissionDenied {
+                format!(
+                    "{e}: the system refuses datagrams to {peer} (a firewall rule, or a broadcast address on a network that does not allow broadcasts); expected a reachable HOST:PORT"
+                )
+            } else {
+                e.to_string()
+            },
         };
         let socket = UdpSocket::bind(local).map_err(socket_error)?;
+        if peer.is_ipv4() {
+            // A broadcast target (255.255.255.255, a subnet's .255) needs SO_BROADCAST;
+            // for any other it changes nothing.
+            socket.set_broadcast(true).map_err(socket_error)?;
+        }
         socket.connect(peer).map_err(socket_error)?;
         socket.set_nonblocking(true).map_err(socket_error)?;
         Ok(UdpSender {
@@ -164,5 +175,11 @@ mod tests {
         let n = rx.recv(&mut buf).unwrap();
         assert_eq!(&buf[..n], b"hello\0\0\0");
         assert_eq!(s.errors(), 0);
+    }
+
+    #[test]
+    fn a_broadcast_target_connects() {
+        let s = UdpSender::connect("255.255.255.255:39539").unwrap();
+        assert!(s.peer().ip().is_ipv4());
     }
 }
