@@ -338,3 +338,56 @@ fn keys_on_a_terminal_switch_the_emotion_and_step_the_intensity() {
     let summary = interrupt(child, &stats);
     assert_eq!(summary["telemetry"]["control_applied"], 3, "{summary}");
 }
+
+#[test]
+fn the_control_port_takes_shipped_styles_not_paths() {
+    // Issue 15 item 1: a FIFO, /dev/zero and a real model file given by path are refused
+    // (and counted) at once, without reading them; the stream goes on at its rate, a
+    // shipped name still switches, and Ctrl-C still stops it.
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("f.json");
+    let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    let zero = dir.path().join("z.json");
+    std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+    let model = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/styles/happy.json");
+    let Running {
+        receiver,
+        control_port,
+        stats,
+        child,
+    } = start(&["--emotion", "angry"]);
+    let (_, frames_before) = listen(&receiver, Duration::from_millis(500));
+    assert!(frames_before >= 8, "{frames_before}");
+    let client = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let target = format!("127.0.0.1:{control_port}");
+    for p in [&fifo, &zero, &model] {
+        let m = encode(
+            "/moodcast/emotion",
+            vec![OscType::String(p.display().to_string())],
+        );
+        client.send_to(&m, &target).unwrap();
+    }
+    let (during, frames_during) = listen(&receiver, Duration::from_millis(600));
+    assert!(
+        frames_during >= 12,
+        "the stream went on: {frames_during} frames"
+    );
+    assert!(during.iter().all(|(e, _)| e == "angry"), "{during:?}");
+    client
+        .send_to(
+            &encode("/moodcast/emotion", vec![OscType::String("sad".into())]),
+            &target,
+        )
+        .unwrap();
+    let (after, _) = listen(&receiver, Duration::from_millis(800));
+    assert_eq!(after.last().map(|(e, _)| e.as_str()), Some("sad"));
+    let t = Instant::now();
+    let summary = interrupt(child, &stats);
+    println!(
+        "control paths: stopped {} ms after SIGINT; {}",
+        t.elapsed().as_millis(),
+        summary["telemetry"]
+    );
+    assert_eq!(summary["telemetry"]["control_rejected"], 3, "{summary}");
+}
