@@ -346,12 +346,10 @@ impl RecordingWriter<BufWriter<File>> {
     }
 }
 
+/// A writer's JSON error as the I/O error it is (serde_json hands back the original one:
+/// "No space left on device" once, not wrapped in itself).
 fn json_error(label: &str, e: serde_json::Error) -> FormatError {
-    let error = match e.io_error_kind() {
-        Some(kind) => std::io::Error::new(kind, e),
-        None => std::io::Error::other(e),
-    };
-    FormatError::io(label, error)
+    FormatError::io(label, std::io::Error::from(e))
 }
 
 impl<W: Write> RecordingWriter<W> {
@@ -754,6 +752,26 @@ mod tests {
         assert!(
             e.starts_with("w.mcr:2: not a recording frame: missing field `seq`"),
             "{e}"
+        );
+    }
+
+    #[test]
+    fn a_full_disk_is_one_clear_error() {
+        let full = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .unwrap();
+        let header = RecordingHeader::new(Skeleton::kinect_v2_arc(), 30.0, "kinect");
+        // Small buffer: the header fits, a frame does not.
+        let out = BufWriter::with_capacity(16, full);
+        let e = match RecordingWriter::new(out, &header, "/dev/full") {
+            Err(e) => e,
+            Ok(mut w) => w.write_frame(&frames(&header.skeleton)[0]).unwrap_err(),
+        };
+        let text = e.to_string();
+        assert_eq!(text, "/dev/full: No space left on device (os error 28)");
+        assert!(
+            matches!(e, FormatError::Io { ref error, .. } if error.raw_os_error() == Some(libc::ENOSPC))
         );
     }
 
