@@ -209,9 +209,22 @@ fn ctrl_c_or_duration_ends_a_recording_cleanly() {
     assert!(status.success(), "{lines:#?}");
     let (clip, report) = read_clip(&out, &ReadOptions::default()).unwrap();
     assert!(report.warnings.is_empty(), "{:?}", report.warnings);
-    assert_eq!(clip.frames.len(), 20);
+    // The 20 frames sent, then (from 250 ms of silence on) the source's empty frames at
+    // its rate until the end.
+    let with_bodies = clip
+        .frames
+        .iter()
+        .take_while(|f| !f.bodies.is_empty())
+        .count();
+    assert_eq!(with_bodies, 20);
+    assert!(clip.frames[20..].iter().all(|f| f.bodies.is_empty()));
+    let idle = clip.frames.len() - 20;
+    assert!((3..=30).contains(&idle), "{idle} empty frames");
     assert!(
-        lines.last().unwrap().contains("recorded 20 frames"),
+        lines
+            .last()
+            .unwrap()
+            .contains(&format!("recorded {} frames", clip.frames.len())),
         "{lines:#?}"
     );
 }

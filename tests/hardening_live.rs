@@ -591,3 +591,208 @@ fn sigterm_and_sighup_stop_with_the_summary_and_stats() {
         assert_eq!(stats["interrupted"], true, "{name}");
     }
 }
+
+/// Every `/moodcast/frame` and the joint messages of a whole `stream --speed 0` run.
+fn run_to_receiver(args: &[&str]) -> (std::process::Output, u64, Vec<rosc::OscMessage>) {
+    let receiver = UdpSocket::bind("127.0.0.1:0").unwrap();
+    receiver
+        .set_read_timeout(Some(Duration::from_millis(20)))
+        .unwrap();
+    let port = receiver.local_addr().unwrap().port();
+    let child = moodcast()
+        .args(args)
+        .args([
+            "--no-status",
+            "--speed",
+            "0",
+            "--osc",
+            &format!("127.0.0.1:{port},moodcast"),
+        ])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let done = Arc::new(AtomicBool::new(false));
+    let collector = {
+        let done = done.clone();
+        std::thread::spawn(move || {
+            let mut buf = vec![0u8; 65536];
+            let (mut frames, mut joints) = (0u64, Vec::new());
+            let mut idle_since: Option<Instant> = None;
+            loop {
+                match receiver.recv(&mut buf) {
+                    Ok(n) => {
+                        idle_since = None;
+                        let Ok((_, p)) = rosc::decoder::decode_udp(&buf[..n]) else {
+                            continue;
+                        };
+                        let mut pending = vec![p];
+                        while let Some(p) = pending.pop() {
+                            match p {
+                                OscPacket::Bundle(b) => pending.extend(b.content),
+                                OscPacket::Message(m) if m.addr == "/moodcast/frame" => frames += 1,
+                                OscPacket::Message(m) if m.addr == "/moodcast/joint" => {
+                                    joints.push(m)
+                                }
+                                OscPacket::Message(_) => {}
+                            }
+                        }
+                    }
+                    Err(_) => {
+                        if done.load(Ordering::Relaxed) {
+                            let t = *idle_since.get_or_insert_with(Instant::now);
+                            if t.elapsed() > Duration::from_millis(300) {
+                                return (frames, joints);
+                            }
+                        }
+                    }
+                }
+            }
+        })
+    };
+    let out = child.wait_with_output().unwrap();
+    done.store(true, Ordering::Relaxed);
+    let (frames, joints) = collector.join().unwrap();
+    (out, frames, joints)
+}
+
+#[test]
+fn a_full_disk_under_stream_out_stops_writing_not_the_show() {
+    // Item 5, on a 64 KiB tmpfs (needs root to mount; skipped with the reason otherwise,
+    // and failed under CI=true).
+    let dir = tempfile::tempdir().unwrap();
+    let mnt = dir.path().join("small");
+    std::fs::create_dir(&mnt).unwrap();
+    let mounted = std::process::Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=64k", "tmpfs"])
+        .arg(&mnt)
+        .output();
+    match mounted {
+        Ok(o) if o.status.success() => {}
+        other => {
+            let why = format!("cannot mount a small tmpfs here ({other:?})");
+            assert!(std::env::var("CI").as_deref() != Ok("true"), "{why}");
+            println!("SKIPPED: {why}");
+            return;
+        }
+    }
+    struct Unmount(std::path::PathBuf);
+    impl Drop for Unmount {
+        fn drop(&mut self) {
+            let _ = std::process::Command::new("umount").arg(&self.0).status();
+        }
+    }
+    let _unmount = Unmount(mnt.clone());
+    let out_file = mnt.join("sent.mcr");
+    let wave = cli_support::fixture("kinect-v2/Ges01_wavehand.csv");
+    let (out, frames, _) = run_to_receiver(&[
+        "stream",
+        "--source",
+        &wave,
+        "--emotion",
+        "angry",
+        "--out",
+        out_file.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let last = stderr.lines().last().unwrap_or("");
+    println!("full disk: {frames} frames sent; last line: {last}");
+    assert!(!out.status.success(), "{stderr}");
+    assert!(frames >= 154, "the show went on: {frames} frames\n{stderr}");
+    assert!(
+        last.starts_with("moodcast: error: --out: writing stopped after "),
+        "{last}"
+    );
+    assert!(last.contains(out_file.to_str().unwrap()), "{last}");
+    assert_eq!(last.matches("No space left on device").count(), 1, "{last}");
+    let written: u64 = last["moodcast: error: --out: writing stopped after ".len()..]
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(written > 5 && written < 154, "{written}");
+    // The file keeps every frame written before the disk filled.
+    let (clip, _) = moodcast::formats::read_clip(&out_file, &Default::default()).unwrap();
+    println!(
+        "full disk: {written} frames written, {} read back",
+        clip.frames.len()
+    );
+    assert!(
+        clip.frames.len() as u64 >= written,
+        "{} < {written}",
+        clip.frames.len()
+    );
+}
+
+#[test]
+fn stream_out_holds_what_was_sent() {
+    // Item 8: a NaN joint marked tracked (confidence 1) in the input goes out as (0,0,0),
+    // not tracked; --out writes the same, not NaN "tracked".
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("in.mcr");
+    let conv = moodcast()
+        .args([
+            "convert",
+            &cli_support::fixture("kinect-v2/Ges01_wavehand.csv"),
+        ])
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert!(conv.status.success());
+    let text = std::fs::read_to_string(&rec).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    // Frame 10 (line 12): the head's position (joint 3) becomes null, null, null.
+    let l = &mut lines[11];
+    let start = l.find("\"positions\":[").unwrap() + 13;
+    let mut k = start;
+    for _ in 0..3 {
+        k += l[k..].find("],").unwrap() + 2;
+    }
+    let end = k + l[k..].find(']').unwrap() + 1;
+    l.replace_range(k..end, "[null,null,null]");
+    std::fs::write(&rec, lines.join("\n") + "\n").unwrap();
+    let out_file = dir.path().join("sent.mcr");
+    let (out, _, joints) = run_to_receiver(&[
+        "stream",
+        "--source",
+        rec.to_str().unwrap(),
+        "--emotion",
+        "neutral",
+        "--out",
+        out_file.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (clip, _) = moodcast::formats::read_clip(&out_file, &Default::default()).unwrap();
+    let head = clip.frames[10].bodies[0].joints[3];
+    println!(
+        "as sent: frame 10 head written as {:?} {:?} {}",
+        head.position, head.state, head.confidence
+    );
+    assert_eq!(head.position, glam::DVec3::ZERO);
+    assert_eq!(head.state, moodcast::skeleton::TrackingState::NotTracked);
+    assert_eq!(head.confidence, 0.0);
+    let wire: Vec<_> = joints
+        .iter()
+        .filter(|m| matches!(m.args.get(1), Some(OscType::String(n)) if n == "Head"))
+        .collect();
+    let w = &wire[10].args;
+    assert_eq!(
+        (&w[2], &w[3], &w[4], &w[6]),
+        (
+            &OscType::Float(0.0),
+            &OscType::Float(0.0),
+            &OscType::Float(0.0),
+            &OscType::Int(0)
+        )
+    );
+    // The frames around it are written as they came.
+    let (input, _) = moodcast::formats::read_clip(&rec, &Default::default()).unwrap();
+    assert_eq!(clip.frames[9].bodies, input.frames[9].bodies);
+    assert_eq!(clip.frames[11].bodies, input.frames[11].bodies);
+}

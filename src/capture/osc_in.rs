@@ -33,10 +33,11 @@
 //!    stopped).
 //!
 //! Under load (stray datagrams, a flood from another program):
-//! - a frame is never closed less than half a frame period (`capture.osc_rate_hz`) after
-//!   the previous one: a joint that repeats sooner replaces the value instead (rule 1
-//!   waits), so stray datagrams cannot split frames and the frame rate stays at most
-//!   twice the sender's;
+//! - rule 1 never closes a frame less than half a frame period (`capture.osc_rate_hz`)
+//!   after the previous one: a joint that repeats sooner replaces the value instead, so
+//!   stray datagrams cannot split frames (rule 2, a frame that holds everything the
+//!   previous one held, still closes at once: a sender faster than the configured rate
+//!   keeps every frame);
 //! - a body with fewer than [`MIN_BODY_JOINTS`] joints in a frame is a fragment, not a
 //!   body: it is left out of the frame (counted in [`OscStats::fragments`]) and out of
 //!   the bodies the next frame is expected to cover;
@@ -312,7 +313,7 @@ impl OscSource {
             }
         };
         self.handle_packet(packet, now, 0);
-        if self.pending_len > 0 && self.covers_expected() && self.may_close(now) {
+        if self.pending_len > 0 && self.covers_expected() {
             self.close_pending();
         }
     }

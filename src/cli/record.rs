@@ -125,13 +125,15 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
     let source = open_live_source(&spec, &config.capture)
         .with_context(|| format!("opening the source `{spec}`"))?;
 
-    let raw = super::stream::output_writer(
+    let (raw, raw_status) = super::stream::output_writer(
         &out,
         &source.skeleton(),
         source.nominal_rate_hz(),
         &source.describe(),
         args.force,
+        false,
     )?;
+    let mut statuses = vec![raw_status];
     let telemetry = Arc::new(Telemetry::new());
     let (stage, output): (Box<dyn Stage>, Option<FrameHook>) =
         if args.stylized || !args.osc.is_empty() {
@@ -145,13 +147,15 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
             .stage;
             let output = if args.stylized {
                 let path = stylized_path(&out);
-                let w = super::stream::output_writer(
+                let (w, status) = super::stream::output_writer(
                     &path,
                     &source.skeleton(),
                     source.nominal_rate_hz(),
                     &source.describe(),
                     args.force,
+                    true,
                 )?;
+                statuses.push(status);
                 eprintln!("stylized output ({}): {}", stage.describe(), path.display());
                 Some(w)
             } else {
@@ -206,5 +210,8 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
         summary.telemetry.captured,
         out.display()
     );
+    for s in &statuses {
+        s.check()?;
+    }
     Ok(())
 }

@@ -338,14 +338,41 @@ fn keeping(preview: SharedPreview, mut next: Option<FrameHook>) -> FrameHook {
     })
 }
 
-/// A writer for `--out`: a recording or a wide CSV, flushed every frame.
+/// How a live output file fared: set when writing it failed (the stream went on).
+#[derive(Clone, Default)]
+pub struct OutputStatus {
+    failure: Arc<std::sync::Mutex<Option<String>>>,
+}
+
+impl OutputStatus {
+    /// The failure, if writing stopped.
+    pub fn failure(&self) -> Option<String> {
+        self.failure.lock().ok().and_then(|f| f.clone())
+    }
+
+    /// `Err` with the failure, if writing stopped.
+    pub fn check(&self) -> anyhow::Result<()> {
+        match self.failure() {
+            Some(f) => Err(anyhow::anyhow!("{f}")),
+            None => Ok(()),
+        }
+    }
+}
+
+/// A writer for `--out`: a recording or a wide CSV, flushed every frame, never replacing a
+/// file unless `overwrite`. With `as_sent`, joints whose position is not finite are
+/// written as the sinks sent them (at the origin, not tracked). A write error (a full
+/// disk) does not end the stream: it is logged as an error, writing stops, the file
+/// keeps every frame written before, and the returned status holds the failure for the
+/// summary.
 pub fn output_writer(
     path: &Path,
     skeleton: &Arc<crate::skeleton::Skeleton>,
     rate_hz: f64,
     source: &str,
     overwrite: bool,
-) -> anyhow::Result<FrameHook> {
+    as_sent: bool,
+) -> anyhow::Result<(FrameHook, OutputStatus)> {
     use crate::formats::{FileKind, FrameWriter, RecordingHeader};
     if FileKind::of(path)? == FileKind::Bvh {
         anyhow::bail!(
@@ -355,8 +382,38 @@ pub fn output_writer(
         );
     }
     let header = RecordingHeader::new(skeleton.clone(), rate_hz, source);
-    let mut w = FrameWriter::create(path, &header, overwrite)?;
-    Ok(Box::new(move |f| w.write_frame(f)))
+    let mut writer = Some(FrameWriter::create(path, &header, overwrite)?);
+    let status = OutputStatus::default();
+    let failure = status.failure.clone();
+    let mut scratch = crate::skeleton::Frame::default();
+    let mut written = 0u64;
+    let hook: FrameHook = Box::new(move |f| {
+        let Some(w) = writer.as_mut() else {
+            return Ok(());
+        };
+        let result = if as_sent && f.has_non_finite() {
+            scratch.copy_from(f);
+            scratch.mark_non_finite_missing();
+            w.write_frame(&scratch)
+        } else {
+            w.write_frame(f)
+        };
+        match result {
+            Ok(()) => written += 1,
+            Err(e) => {
+                let message = format!(
+                    "writing stopped after {written} frames: {e} (the stream went on; the file keeps every frame written before)"
+                );
+                tracing::error!("{message}");
+                if let Ok(mut slot) = failure.lock() {
+                    *slot = Some(message);
+                }
+                writer = None;
+            }
+        }
+        Ok(())
+    });
+    Ok((hook, status))
 }
 
 pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
@@ -381,15 +438,19 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
     )?;
     let controls = start_controls(&config, library, &telemetry);
     let sinks = sink::build_all(&config.sink)?;
-    let mut output = match &args.out {
-        Some(p) => Some(output_writer(
-            p,
-            &skeleton,
-            source.nominal_rate_hz(),
-            &source.describe(),
-            args.force,
-        )?),
-        None => None,
+    let (mut output, out_status) = match &args.out {
+        Some(p) => {
+            let (hook, status) = output_writer(
+                p,
+                &skeleton,
+                source.nominal_rate_hz(),
+                &source.describe(),
+                args.force,
+                true,
+            )?;
+            (Some(hook), Some(status))
+        }
+        None => (None, None),
     };
     let mut raw = None;
     let preview = match &args.preview {
@@ -442,6 +503,10 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
     if let Some(c) = &source_counters {
         eprintln!("source {}: {}", summary.source, c.report());
     }
+    let out_failure = out_status.as_ref().and_then(OutputStatus::failure);
+    if let Some(f) = &out_failure {
+        eprintln!("--out: {f}");
+    }
     if let Some((path, input, sent, rate_hz, label)) = preview {
         let take = |b: &SharedPreview| {
             b.lock()
@@ -478,8 +543,14 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
                 .collect();
             map.insert("source_counters".into(), counters.into());
         }
+        if let Some(map) = value.as_object_mut() {
+            map.insert("output_error".into(), out_failure.clone().into());
+        }
         let json = serde_json::to_string_pretty(&value).context("encoding the summary")?;
         std::fs::write(p, json + "\n").with_context(|| format!("writing {}", p.display()))?;
+    }
+    if let Some(s) = &out_status {
+        s.check().context("--out")?;
     }
     Ok(())
 }

@@ -163,6 +163,26 @@ impl Frame {
         }
     }
 
+    /// True when some joint's position is not finite.
+    pub fn has_non_finite(&self) -> bool {
+        self.bodies
+            .iter()
+            .any(|b| b.joints.iter().any(|j| !j.position.is_finite()))
+    }
+
+    /// Marks every joint whose position is not finite as the sinks send it: at (0, 0, 0),
+    /// not tracked, confidence 0.
+    pub fn mark_non_finite_missing(&mut self) {
+        for j in self.bodies.iter_mut().flat_map(|b| b.joints.iter_mut()) {
+            if !j.position.is_finite() {
+                j.position = glam::DVec3::ZERO;
+                j.orientation = None;
+                j.state = TrackingState::NotTracked;
+                j.confidence = 0.0;
+            }
+        }
+    }
+
     /// Time in seconds since the session start.
     pub fn time_s(&self) -> f64 {
         self.time_us as f64 * 1e-6
