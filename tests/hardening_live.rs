@@ -233,7 +233,7 @@ fn stop(s: Stream) -> (serde_json::Value, String) {
 }
 
 /// Stops the stream with `signal` and returns its stats JSON and stderr.
-fn stop_with(mut s: Stream, signal: i32) -> (serde_json::Value, String) {
+fn stop_with(s: Stream, signal: i32) -> (serde_json::Value, String) {
     unsafe { libc::kill(s.child.id() as i32, signal) };
     let out = s.child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
@@ -377,7 +377,7 @@ fn a_flood_does_not_starve_the_real_body() {
             ];
             while !stop.load(Ordering::Relaxed) {
                 let mut d = junk[(n % 3) as usize].clone();
-                if n % 3 == 0 {
+                if n.is_multiple_of(3) {
                     // A different made-up user each time.
                     let user = 1000 + (n / 3 % 5000) as i32;
                     d = message(
@@ -394,7 +394,7 @@ fn a_flood_does_not_starve_the_real_body() {
                 let _ = sock.send_to(&d, ("127.0.0.1", input));
                 n += 1;
                 // At most FLOOD_PER_S (the 1.3 M in 10 s), in 10 ms batches.
-                if n % (FLOOD_PER_S / 100) == 0
+                if n.is_multiple_of(FLOOD_PER_S / 100)
                     && let Some(wait) = (started
                         + Duration::from_secs_f64(n as f64 / FLOOD_PER_S as f64))
                     .checked_duration_since(Instant::now())

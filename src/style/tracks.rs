@@ -44,18 +44,13 @@ pub enum TrackError {
     /// The frames' times span far more samples than there are frames (a gap of hours, a
     /// wrong timestamp): resampling them would take memory out of proportion to the input.
     #[error(
-        "{source_name}: body {body_id}: frames {frame} and {next} are {gap_s} s apart, which makes {samples} samples at {rate_hz} Hz from {frames} frames; expected gaps that add up to at most {max_gap_s} s (fix the timestamps or cut the clip at the gap)"
+        "{source_name}: body {body_id}: {detail}; expected gaps that add up to at most {MAX_TOTAL_GAP_S} s (fix the timestamps or cut the clip at the gap)"
     )]
     Gap {
         source_name: String,
         body_id: u32,
-        frame: usize,
-        next: usize,
-        gap_s: String,
-        samples: String,
-        rate_hz: String,
-        frames: usize,
-        max_gap_s: f64,
+        /// Which frames, how far apart, how many samples that makes.
+        detail: String,
     },
     /// The body has fewer joints than the skeleton.
     #[error(
@@ -239,16 +234,18 @@ impl LocalTracks {
                 .map(|(k, w)| (k, w[1].0 - w[0].0))
                 .max_by_key(|&(_, g)| g)
                 .unwrap_or((0, 0));
+            use crate::formats::number_text;
             return Err(TrackError::Gap {
                 source_name,
                 body_id,
-                frame: k,
-                next: k + 1,
-                gap_s: crate::formats::number_text(gap as f64 * 1e-6),
-                samples: crate::formats::number_text(samples),
-                rate_hz: crate::formats::number_text(rate),
-                frames: source_frames.len(),
-                max_gap_s: MAX_TOTAL_GAP_S,
+                detail: format!(
+                    "its frames {k} and {} are {} s apart, which makes {} samples at {} Hz from {} frames",
+                    k + 1,
+                    number_text(gap as f64 * 1e-6),
+                    number_text(samples),
+                    number_text(rate),
+                    source_frames.len()
+                ),
             });
         }
         let len = (samples as usize).max(2);
