@@ -14,7 +14,6 @@
 pub mod bvh;
 pub mod bvh_write;
 pub mod csv_export;
-pub mod input;
 pub mod kinect_csv;
 pub mod recording;
 
@@ -151,7 +150,8 @@ impl ReadReport {
 /// file given by mistake): the byte offset and line of the first bad byte.
 pub(crate) fn read_text(path: &Path) -> Result<String, FormatError> {
     let label = path.display().to_string();
-    let bytes = input::read_motion_file(path).map_err(|e| FormatError::io(&label, e))?;
+    let bytes =
+        crate::file_limits::read_motion_file(path).map_err(|e| FormatError::io(&label, e))?;
     text_of(bytes, &label)
 }
 

@@ -422,7 +422,8 @@ pub fn read_file(path: &Path) -> Result<(Clip, ReadReport), FormatError> {
 /// Reads a recording with its header.
 pub fn read_recording(path: &Path) -> Result<(RecordingHeader, Clip, ReadReport), FormatError> {
     let label = path.display().to_string();
-    let bytes = super::input::read_motion_file(path).map_err(|e| FormatError::io(&label, e))?;
+    let bytes =
+        crate::file_limits::read_motion_file(path).map_err(|e| FormatError::io(&label, e))?;
     parse(&bytes, &label)
 }
 

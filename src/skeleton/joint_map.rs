@@ -139,7 +139,7 @@ impl JointMap {
     pub fn load(path: &Path) -> Result<JointMap, JointMapError> {
         let source_name = path.display().to_string();
         let text =
-            crate::formats::input::read_small_text(path).map_err(|error| JointMapError::Io {
+            crate::file_limits::read_small_text(path).map_err(|error| JointMapError::Io {
                 source_name: source_name.clone(),
                 error,
             })?;
