@@ -6,8 +6,8 @@
 //! OSC (UDP, bound to `[control] bind`, 127.0.0.1 by default, so that only this machine
 //! can steer the stream):
 //! - `/moodcast/emotion s` — a shipped style's name, `neutral`, the style the stream
-//!   started with, or the file name of a model in the styles folder (`[control]
-//!   styles_dir`; `mine.json` is `styles_dir/mine.json`). Nothing else: no paths, so
+//!   started with, or the file name of a model in the styles folder
+//!   (`control.styles_dir`; `mine.json` is `styles_dir/mine.json`). Nothing else: no paths, so
 //!   that whoever can reach the port cannot make moodcast read `/dev/zero`, a FIFO or any
 //!   other file ([`StylePolicy`]). Model files are read with a size limit
 //!   ([`crate::file_limits::MAX_SMALL_FILE_BYTES`]), non-blocking, on the port's own
@@ -55,6 +55,9 @@ pub struct ControlConfig {
     pub port: u16,
     /// Address to bind (127.0.0.1: only this machine can steer the stream).
     pub bind: String,
+    /// Folder of style models `/moodcast/emotion` may name by file name (`mine.json`);
+    /// empty: shipped styles only. Nothing outside it is ever read for the port.
+    pub styles_dir: String,
 }
 
 impl Default for ControlConfig {
@@ -62,13 +65,29 @@ impl Default for ControlConfig {
         ControlConfig {
             port: 9100,
             bind: "127.0.0.1".into(),
+            styles_dir: String::new(),
         }
     }
 }
 
 impl ControlConfig {
     pub(crate) fn validate(&self) -> Result<(), KeyError> {
-        KeyError::check_ip("control.bind", &self.bind)
+        KeyError::check_ip("control.bind", &self.bind)?;
+        if !self.styles_dir.is_empty() && !std::path::Path::new(&self.styles_dir).is_dir() {
+            return Err(KeyError::new(
+                "control.styles_dir",
+                format!("{:?}", self.styles_dir),
+                "an existing folder of style models (or \"\": shipped styles only)",
+            ));
+        }
+        Ok(())
+    }
+
+    /// What the port may switch to: see [`StylePolicy`].
+    pub fn style_policy(&self) -> StylePolicy {
+        StylePolicy {
+            dir: (!self.styles_dir.is_empty()).then(|| self.styles_dir.clone().into()),
+        }
     }
 }
 
@@ -854,6 +873,7 @@ mod tests {
             &ControlConfig {
                 port: 0,
                 bind: "127.0.0.1".into(),
+                ..Default::default()
             },
             sink,
             StylePolicy::default(),
@@ -875,6 +895,7 @@ mod tests {
             &ControlConfig {
                 port: 0,
                 bind: "localhost".into(),
+                ..Default::default()
             },
             CommandSink::new(
                 channel().0,
@@ -887,5 +908,48 @@ mod tests {
         .err()
         .unwrap();
         assert!(e.to_string().contains("control.bind"), "{e}");
+    }
+
+    #[test]
+    fn the_style_policy_takes_shipped_names_and_plain_files_of_the_styles_folder() {
+        let none = |_: &str| false;
+        let shipped = crate::style::model::StyleModel::builtin_names()[0];
+        let no_dir = StylePolicy::default();
+        assert_eq!(no_dir.resolve(shipped, none).unwrap(), shipped);
+        assert_eq!(no_dir.resolve(NEUTRAL, none).unwrap(), NEUTRAL);
+        assert_eq!(
+            no_dir
+                .resolve("/tmp/x.json", |n| n == "/tmp/x.json")
+                .unwrap(),
+            "/tmp/x.json"
+        );
+        let e = no_dir.resolve("/dev/zero", none).unwrap_err().to_string();
+        assert!(e.contains("control.styles_dir is not set"), "{e}");
+
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("mine.json"), "{}").unwrap();
+        std::os::unix::fs::symlink("/dev/zero", dir.path().join("zero.json")).unwrap();
+        let fifo = dir.path().join("fifo.json");
+        let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        let policy = StylePolicy {
+            dir: Some(dir.path().to_path_buf()),
+        };
+        assert_eq!(
+            policy.resolve("mine.json", none).unwrap(),
+            dir.path().join("mine.json").display().to_string()
+        );
+        for bad in [
+            "../mine.json",
+            "sub/mine.json",
+            ".hidden.json",
+            "mine.toml",
+            "zero.json",
+            "fifo.json",
+            "absent.json",
+        ] {
+            let e = policy.resolve(bad, none).unwrap_err().to_string();
+            assert!(e.starts_with("/moodcast/emotion "), "{bad}: {e}");
+        }
     }
 }

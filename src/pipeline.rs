@@ -145,15 +145,28 @@ pub struct PipelineOptions {
     pub controls: Option<Receiver<ControlCommand>>,
 }
 
-/// Why a pipeline ended badly.
+/// Why a pipeline ended badly. The message holds the cause's own (not also chained as a
+/// source: `{:#}` would print it twice).
 #[derive(Debug, thiserror::Error)]
 pub enum PipelineError {
     #[error("capture failed: {0}")]
-    Capture(#[from] CaptureError),
+    Capture(CaptureError),
     #[error("writing frames failed: {0}")]
-    Write(#[from] FormatError),
+    Write(FormatError),
     #[error("the {0} thread panicked")]
     Panicked(&'static str),
+}
+
+impl From<CaptureError> for PipelineError {
+    fn from(e: CaptureError) -> Self {
+        PipelineError::Capture(e)
+    }
+}
+
+impl From<FormatError> for PipelineError {
+    fn from(e: FormatError) -> Self {
+        PipelineError::Write(e)
+    }
 }
 
 /// What a finished pipeline did.
@@ -519,8 +532,8 @@ fn capture_loop(
 }
 
 /// The process thread: applies the pending control commands and the stage to each frame
-/// from `rx`, keeps the telemetry's style label current, and queues the frame on; after a
-/// source that ended by itself, flushes the stage's delay with empty frames.
+/// from `rx`, keeps the telemetry's style label current, and queues the frame on; after the
+/// source ended (or was stopped), flushes the stage's delay with empty frames.
 fn process_loop(
     stage: &mut dyn Stage,
     rx: &Receiver<Frame>,
@@ -565,8 +578,9 @@ fn process_loop(
 }
 
 /// The next empty frame to flush the stage with, or `None` when done. The source has
-/// ended (and was not stopped): the stage shows the motion of d frames ago, so it runs on
-/// d empty frames, one period apart, for the last d frames of motion to leave too.
+/// ended, by itself or stopped (Ctrl-C): the stage shows the motion of d frames ago, so it
+/// runs on d empty frames, one period apart, for the last d frames of motion to leave too
+/// (at most d frames: a stop still ends the run at once).
 /// `last_in` is the (time, seq) of the source's last frame; `flushed` counts the flushes.
 fn flush_frame(
     last_in: Option<(i64, u64)>,
@@ -575,9 +589,7 @@ fn flush_frame(
     shared: Shared<'_>,
 ) -> Option<Frame> {
     match last_in {
-        Some((time_us, seq))
-            if *flushed < flush.frames && flush.rate_hz > 0.0 && !shared.stop.load(Relaxed) =>
-        {
+        Some((time_us, seq)) if *flushed < flush.frames && flush.rate_hz > 0.0 => {
             *flushed += 1;
             shared.telemetry.flushed.fetch_add(1, Relaxed);
             Some(Frame {
@@ -946,5 +958,8 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("disk full"), "{e}");
+        // Said once, also through anyhow's chain (as `main` prints it).
+        let chained = format!("{:#}", anyhow::Error::from(e));
+        assert_eq!(chained.matches("disk full").count(), 1, "{chained}");
     }
 }

@@ -15,12 +15,31 @@ pub struct KeyError {
 }
 
 impl KeyError {
+    /// The problem with `key`: what was `found` (a number that would print as hundreds of
+    /// digits is shortened, see [`number_text`]) and what is `expected`.
     pub fn new(key: impl Into<String>, found: impl ToString, expected: impl Into<String>) -> Self {
+        let found = found.to_string();
+        let found = match found.parse::<f64>() {
+            Ok(v) if found.len() > 20 => number_text(v),
+            _ => found,
+        };
         KeyError {
             key: key.into(),
-            found: found.to_string(),
+            found,
             expected: expected.into(),
         }
+    }
+}
+
+/// A number for a message, in few characters whatever its size: `30`, `0.0333`, `1e300`,
+/// `-2.5e-9`, `NaN` (never hundreds of digits).
+pub fn number_text(v: f64) -> String {
+    let a = v.abs();
+    if v.is_finite() && a != 0.0 && !(1e-4..1e9).contains(&a) {
+        format!("{v:e}")
+    } else {
+        let s = format!("{v}");
+        if s.len() > 16 { format!("{v:.6}") } else { s }
     }
 }
 

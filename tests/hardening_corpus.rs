@@ -649,6 +649,47 @@ fn speeds_and_trims_that_cannot_be_timed_are_refused_by_their_flag() {
             "{wave}: no frames between 9 s and the end (the clip lasts 5."
         )]),
     });
+    let conf = write(dir, "huge.toml", "[style]\nwindow_s = 1e300\n");
+    cases.push(Case {
+        name: "window_s = 1e300".into(),
+        args: strings(&[
+            "--config",
+            conf.to_str().unwrap(),
+            "stream",
+            "--speed",
+            "0",
+            "--no-status",
+        ]),
+        input_bytes: 0,
+        expect: Expect::Fails(vec![format!(
+            "{}: key `style.window_s`: found 1e300, expected",
+            conf.display()
+        )]),
+    });
+    let conf = write(dir, "nosink.toml", "[[sink]]\nschema = \"vmc\"\n");
+    cases.push(Case {
+        name: "[[sink]] without target".into(),
+        args: strings(&["--config", conf.to_str().unwrap(), "inspect", &wave]),
+        input_bytes: 0,
+        expect: Expect::Fails(vec![format!(
+            "{}: key `sink[0].target`: found nothing",
+            conf.display()
+        )]),
+    });
+    let conf = write(
+        dir,
+        "nodir.toml",
+        "[control]\nstyles_dir = \"/no/such/folder\"\n",
+    );
+    cases.push(Case {
+        name: "control.styles_dir missing".into(),
+        args: strings(&["--config", conf.to_str().unwrap(), "inspect", &wave]),
+        input_bytes: 0,
+        expect: Expect::Fails(vec![format!(
+            "{}: key `control.styles_dir`",
+            conf.display()
+        )]),
+    });
     cases.push(Case {
         name: "osc:0".into(),
         args: strings(&["stream", "--source", "osc:0", "--no-status"]),

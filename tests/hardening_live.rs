@@ -796,3 +796,54 @@ fn stream_out_holds_what_was_sent() {
     assert_eq!(clip.frames[9].bodies, input.frames[9].bodies);
     assert_eq!(clip.frames[11].bodies, input.frames[11].bodies);
 }
+
+#[test]
+fn a_stopped_stream_still_sends_its_last_d_frames() {
+    // Ctrl-C mid-stream: the stage's d delayed frames of motion still go out.
+    let stats = tempfile::NamedTempFile::new().unwrap();
+    let child = moodcast()
+        .args([
+            "stream",
+            "--source",
+            &cli_support::fixture("kinect-v2/Ges01_wavehand.csv"),
+            "--loop",
+            "--emotion",
+            "angry",
+            "--no-status",
+            "--control-port",
+            "0",
+            "--osc",
+            &format!("127.0.0.1:{}", free_port()),
+            "--stats-json",
+        ])
+        .arg(stats.path())
+        .stdin(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(stats.path()).unwrap()).unwrap();
+    let d = s["algorithmic_latency_frames"].as_u64().unwrap();
+    let t = &s["telemetry"];
+    println!(
+        "stopped: d = {d}, captured {}, flushed {}, sent {}",
+        t["captured"], t["flushed"], t["sent"]
+    );
+    assert!(d > 0);
+    assert_eq!(t["flushed"].as_u64().unwrap(), d, "{t}");
+    assert_eq!(
+        t["sent"].as_u64().unwrap(),
+        t["captured"].as_u64().unwrap() + d
+            - t["dropped_capture"].as_u64().unwrap()
+            - t["dropped_process"].as_u64().unwrap(),
+        "{t}"
+    );
+}

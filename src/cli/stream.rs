@@ -272,11 +272,7 @@ pub fn start_controls(
     let port = if config.control.port == 0 {
         None
     } else {
-        match ControlPort::start(
-            &config.control,
-            sink.clone(),
-            crate::control::StylePolicy::default(),
-        ) {
+        match ControlPort::start(&config.control, sink.clone(), config.control.style_policy()) {
             Ok(p) => {
                 tracing::info!(
                     "control: OSC on {} (/moodcast/emotion s, /moodcast/intensity f, /moodcast/bypass i)",

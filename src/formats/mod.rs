@@ -32,17 +32,7 @@ pub const MAX_RATE_HZ: f64 = 10_000.0;
 /// takes 16): every step after the reader works per body.
 pub const MAX_BODIES: usize = 64;
 
-/// A number for a message, in few characters whatever its size: `30`, `0.0333`, `1e300`,
-/// `-2.5e-9`, `NaN` (never hundreds of digits).
-pub fn number_text(v: f64) -> String {
-    let a = v.abs();
-    if v.is_finite() && a != 0.0 && !(1e-4..1e9).contains(&a) {
-        format!("{v:e}")
-    } else {
-        let s = format!("{v}");
-        if s.len() > 16 { format!("{v:.6}") } else { s }
-    }
-}
+pub use crate::settings::number_text;
 
 /// An error reading or writing a motion file.
 #[derive(Debug, thiserror::Error)]

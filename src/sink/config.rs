@@ -133,6 +133,8 @@ impl BodySelection {
 #[serde(default, deny_unknown_fields)]
 pub struct SinkConfig {
     /// `HOST:PORT` to send to (`HOST` alone: the schema's usual port; IPv6 as `[::1]:9000`).
+    /// Required in a `[[sink]]` entry: one without it is an error, not 127.0.0.1:9000.
+    #[serde(default)]
     pub target: String,
     /// `moodcast` (native), `osceleton`, `vmc`, `vrchat` or `nimate`.
     pub schema: String,
@@ -299,7 +301,11 @@ impl SinkConfig {
         let Some(target) = self.resolved_target() else {
             return Err(KeyError::new(
                 key("target"),
-                format!("{:?}", self.target),
+                if self.target.is_empty() {
+                    "nothing (the key is missing or empty)".to_string()
+                } else {
+                    format!("{:?}", self.target)
+                },
                 "HOST:PORT (or HOST), e.g. 127.0.0.1:9000 or [::1]:9000",
             ));
         };

@@ -194,6 +194,10 @@ impl Frame {
     }
 }
 
+/// Most seconds the gaps between a body's frames may add up to (beyond one sample per
+/// frame) before [`Clip::gap_problem`]: resampled tracks stay proportional to the input.
+pub const MAX_TOTAL_GAP_S: f64 = 600.0;
+
 /// A whole recording in memory: one skeleton, frames in time order.
 #[derive(Debug, Clone)]
 pub struct Clip {
@@ -241,6 +245,39 @@ impl Clip {
             (Some(a), Some(b)) => (b.time_us - a.time_us) as f64 * 1e-6,
             _ => 0.0,
         }
+    }
+
+    /// Why body `body_id`'s frames cannot be resampled onto a uniform grid at `rate_hz`
+    /// with memory proportional to the clip: its time span holds more samples than twice
+    /// its frames plus [`MAX_TOTAL_GAP_S`] of gaps (an hour-long gap, a wrong timestamp).
+    /// `None` when it can. The text names the widest gap.
+    pub fn gap_problem(&self, body_id: u32, rate_hz: f64) -> Option<String> {
+        let times: Vec<i64> = self
+            .frames
+            .iter()
+            .filter(|f| f.body(body_id).is_some())
+            .map(|f| f.time_us)
+            .collect();
+        let (first, last) = (*times.first()?, *times.last()?);
+        let samples = ((last - first) as f64 * 1e-6 * rate_hz + 1e-3).floor() + 1.0;
+        if samples <= 2.0 * times.len() as f64 + MAX_TOTAL_GAP_S * rate_hz {
+            return None;
+        }
+        let (k, gap) = times
+            .windows(2)
+            .enumerate()
+            .map(|(k, w)| (k, w[1] - w[0]))
+            .max_by_key(|&(_, g)| g)
+            .unwrap_or((0, 0));
+        use crate::settings::number_text;
+        Some(format!(
+            "its frames {k} and {} are {} s apart, which makes {} samples at {} Hz from {} frames; expected gaps that add up to at most {MAX_TOTAL_GAP_S} s (fix the timestamps or cut the clip at the gap)",
+            k + 1,
+            number_text(gap as f64 * 1e-6),
+            number_text(samples),
+            number_text(rate_hz),
+            times.len()
+        ))
     }
 
     /// The distinct body ids, in order of first appearance.

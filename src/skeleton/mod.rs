@@ -14,7 +14,7 @@ mod kinect;
 mod nite;
 
 pub use body_local::{BodyFrame, BodyTransform};
-pub use frame::{Body, CaptureStamp, Clip, Frame, Joint, StyleTag, TrackingState};
+pub use frame::{Body, CaptureStamp, Clip, Frame, Joint, MAX_TOTAL_GAP_S, StyleTag, TrackingState};
 pub use joint_map::{JointMap, JointMapError};
 pub use kinect::{KINECT_JOINT_COUNT, KinectJoint};
 pub use nite::{NITE_JOINT_COUNT, NiteJoint};

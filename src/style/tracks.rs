@@ -11,10 +11,7 @@ use crate::skeleton::{BodyFrame, Clip, KinectJoint, Skeleton};
 use glam::DVec3;
 use std::sync::Arc;
 
-/// Most seconds the gaps between a body's frames may add up to (beyond one sample per
-/// frame) before [`TrackError::Gap`]: the resampled track's memory stays proportional to
-/// the input.
-pub const MAX_TOTAL_GAP_S: f64 = 600.0;
+pub use crate::skeleton::MAX_TOTAL_GAP_S;
 
 /// Why a clip cannot be analysed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -43,9 +40,7 @@ pub enum TrackError {
     },
     /// The frames' times span far more samples than there are frames (a gap of hours, a
     /// wrong timestamp): resampling them would take memory out of proportion to the input.
-    #[error(
-        "{source_name}: body {body_id}: {detail}; expected gaps that add up to at most {MAX_TOTAL_GAP_S} s (fix the timestamps or cut the clip at the gap)"
-    )]
+    #[error("{source_name}: body {body_id}: {detail}")]
     Gap {
         source_name: String,
         body_id: u32,
@@ -155,30 +150,14 @@ impl LocalTracks {
         let t0 = source_frames[0].0;
         let t_last = source_frames[source_frames.len() - 1].0;
         let duration_s = (t_last - t0) as f64 * 1e-6;
-        let samples = (duration_s * rate + 1e-3).floor() + 1.0;
-        // The resampled track may be longer than the frames by their gaps, up to
-        // MAX_TOTAL_GAP_S in all (beyond the frame count itself).
-        if samples > 2.0 * source_frames.len() as f64 + MAX_TOTAL_GAP_S * rate {
-            let (k, gap) = source_frames
-                .windows(2)
-                .enumerate()
-                .map(|(k, w)| (k, w[1].0 - w[0].0))
-                .max_by_key(|&(_, g)| g)
-                .unwrap_or((0, 0));
-            use crate::formats::number_text;
+        if let Some(detail) = clip.gap_problem(body_id, rate) {
             return Err(TrackError::Gap {
                 source_name,
                 body_id,
-                detail: format!(
-                    "its frames {k} and {} are {} s apart, which makes {} samples at {} Hz from {} frames",
-                    k + 1,
-                    number_text(gap as f64 * 1e-6),
-                    number_text(samples),
-                    number_text(rate),
-                    source_frames.len()
-                ),
+                detail,
             });
         }
+        let samples = (duration_s * rate + 1e-3).floor() + 1.0;
         let len = (samples as usize).max(2);
         let (positions, pelvis) = resample(sk, &source_frames, &local, t0, len, rate);
         Ok(LocalTracks {

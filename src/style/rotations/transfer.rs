@@ -106,6 +106,12 @@ pub enum V2Error {
     NoRotations { model: String },
     #[error("{source_name}: the clip has no frames with bodies")]
     NoBodies { source_name: String },
+    #[error("{source_name}: body {body_id}: {detail}")]
+    Gap {
+        source_name: String,
+        body_id: u32,
+        detail: String,
+    },
     #[error(transparent)]
     Pose(#[from] PoseError),
     #[error("spectral step: {0}")]
@@ -145,6 +151,16 @@ pub fn stylize_clip(
         return Err(V2Error::NoBodies {
             source_name: clip.source.clone(),
         });
+    }
+    for &body_id in &ids {
+        if let Some(detail) = clip.gap_problem(body_id, clip.effective_rate_hz()) {
+            let source_name = clip.source.clone();
+            return Err(V2Error::Gap {
+                source_name,
+                body_id,
+                detail,
+            });
+        }
     }
     let mut warnings = Vec::new();
     let mut options = options.clone();
