@@ -235,17 +235,18 @@ fn stylize_preview_renders_input_and_output() {
     );
     let (w, _, frames) = gif_shape(&preview);
     assert_eq!(w, 640);
-    // A sad bow is slower: the preview plays until the longer (styled) clip ends.
+    // The preview plays until the longer clip ends (engine v2 changes the tempo of
+    // walks only, so the sad bow keeps the input's 138 frames).
     let styled = moodcast::formats::read_clip(
         &dir.path().join("bow-sad.mcr"),
         &moodcast::formats::ReadOptions::default(),
     )
     .unwrap()
     .0;
-    assert!(styled.frames.len() > 138, "{}", styled.frames.len());
+    assert!(styled.frames.len() >= 138, "{}", styled.frames.len());
     assert_eq!(
         frames,
-        styled.frames.len(),
+        styled.frames.len().max(138),
         "every frame of the longer clip"
     );
     let bad = moodcast()
