@@ -82,10 +82,11 @@ impl Config {
             None => Config::from_toml(DEFAULT_TOML, "config/default.toml (built in)"),
             Some(p) => {
                 let file = p.display().to_string();
-                let text = std::fs::read_to_string(p).map_err(|error| ConfigError::Io {
-                    file: file.clone(),
-                    error,
-                })?;
+                let text =
+                    crate::file_limits::read_small_text(p).map_err(|error| ConfigError::Io {
+                        file: file.clone(),
+                        error,
+                    })?;
                 Config::from_toml(&text, &file)
             }
         }

@@ -25,6 +25,7 @@ pub mod capture;
 pub mod cli;
 pub mod config;
 pub mod control;
+pub mod file_limits;
 pub mod formats;
 pub mod pipeline;
 pub mod post;

@@ -31,9 +31,13 @@ pub struct Args {
     /// `kinect` or `osc:PORT` [config: stream.source].
     #[arg(long, value_name = "kinect|osc:PORT")]
     pub source: Option<String>,
-    /// The recording to write (.mcr); replaced if it exists.
+    /// The recording to write (.mcr): a new file; an existing one (or an existing
+    /// FILE.stylized.mcr with --stylized) is refused before anything starts, unless --force.
     #[arg(long, value_name = "FILE.mcr")]
     pub out: PathBuf,
+    /// Replace an existing --out file (and FILE.stylized.mcr).
+    #[arg(long)]
+    pub force: bool,
     /// Also record the stylized output, to FILE.stylized.mcr beside --out.
     #[arg(long)]
     pub stylized: bool,
@@ -101,6 +105,19 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
     // directory for a moment (see capture::nite).
     let out =
         std::path::absolute(&args.out).with_context(|| format!("--out {}", args.out.display()))?;
+    if !args.force {
+        // Both checked before anything is created or started; the creation itself refuses
+        // a file that appears meanwhile (O_EXCL).
+        let stylized = args.stylized.then(|| stylized_path(&out));
+        for p in std::iter::once(&out).chain(stylized.as_ref()) {
+            if std::fs::symlink_metadata(p).is_ok() {
+                anyhow::bail!(
+                    "--out: {} already exists; a recording never replaces a file unless asked (--force replaces it), pick another name",
+                    p.display()
+                );
+            }
+        }
+    }
     let spec = args
         .source
         .clone()
@@ -108,12 +125,15 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
     let source = open_live_source(&spec, &config.capture)
         .with_context(|| format!("opening the source `{spec}`"))?;
 
-    let raw = super::stream::output_writer(
+    let (raw, raw_status) = super::stream::output_writer(
         &out,
         &source.skeleton(),
         source.nominal_rate_hz(),
         &source.describe(),
+        args.force,
+        false,
     )?;
+    let mut statuses = vec![raw_status];
     let telemetry = Arc::new(Telemetry::new());
     let (stage, output): (Box<dyn Stage>, Option<FrameHook>) =
         if args.stylized || !args.osc.is_empty() {
@@ -127,12 +147,15 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
             .stage;
             let output = if args.stylized {
                 let path = stylized_path(&out);
-                let w = super::stream::output_writer(
+                let (w, status) = super::stream::output_writer(
                     &path,
                     &source.skeleton(),
                     source.nominal_rate_hz(),
                     &source.describe(),
+                    args.force,
+                    true,
                 )?;
+                statuses.push(status);
                 eprintln!("stylized output ({}): {}", stage.describe(), path.display());
                 Some(w)
             } else {
@@ -163,6 +186,7 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
         source.describe(),
         out.display()
     );
+    let source_counters = source.counters();
     let summary = pipeline::run(
         source,
         stage,
@@ -178,10 +202,16 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
         telemetry,
     )?;
     eprintln!("{}", summary.report());
+    if let Some(c) = &source_counters {
+        eprintln!("source {}: {}", summary.source, c.report());
+    }
     eprintln!(
         "recorded {} frames to {}",
         summary.telemetry.captured,
         out.display()
     );
+    for s in &statuses {
+        s.check()?;
+    }
     Ok(())
 }

@@ -309,28 +309,7 @@ pub fn parse(text: &str, label: &str) -> Result<(Clip, ReadReport), FormatError>
                 joints.len()
             )));
         }
-        let body = Body { id, joints };
-        match frames.last_mut() {
-            Some(f) if f.time_us == time_us => {
-                if f.body(id).is_some() {
-                    return Err(err(format!("body {id} appears twice at time_s {t}")));
-                }
-                f.bodies.push(body);
-            }
-            Some(f) if f.time_us > time_us => {
-                return Err(err(format!(
-                    "time_s {t} is before the previous row's ({} µs): rows must be in time order",
-                    f.time_us
-                )));
-            }
-            _ => frames.push(Frame {
-                time_us,
-                seq: frames.len() as u64,
-                bodies: vec![body],
-                captured: None,
-                style: StyleTag::default(),
-            }),
-        }
+        add_row(&mut frames, Body { id, joints }, time_us, t).map_err(err)?;
     }
     let rate_hz = Clip::estimate_rate(&frames).unwrap_or(30.0);
     Ok((
@@ -342,6 +321,41 @@ pub fn parse(text: &str, label: &str) -> Result<(Clip, ReadReport), FormatError>
         },
         report,
     ))
+}
+
+/// Adds one row's body to the frame at `time_us` (`t` as written), or starts that frame;
+/// the message of what is wrong otherwise.
+fn add_row(frames: &mut Vec<Frame>, body: Body, time_us: i64, t: &str) -> Result<(), String> {
+    let id = body.id;
+    match frames.last_mut() {
+        Some(f) if f.time_us == time_us => {
+            if f.body(id).is_some() {
+                return Err(format!("body {id} appears twice at time_s {t}"));
+            }
+            if f.bodies.len() >= super::MAX_BODIES {
+                return Err(format!(
+                    "more than {} bodies at time_s {t}; expected at most {} bodies in a frame",
+                    super::MAX_BODIES,
+                    super::MAX_BODIES
+                ));
+            }
+            f.bodies.push(body);
+        }
+        Some(f) if f.time_us > time_us => {
+            return Err(format!(
+                "time_s {t} is before the previous row's ({} µs): rows must be in time order",
+                f.time_us
+            ));
+        }
+        _ => frames.push(Frame {
+            time_us,
+            seq: frames.len() as u64,
+            bodies: vec![body],
+            captured: None,
+            style: StyleTag::default(),
+        }),
+    }
+    Ok(())
 }
 
 #[cfg(test)]

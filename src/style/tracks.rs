@@ -11,6 +11,8 @@ use crate::skeleton::{BodyFrame, Clip, KinectJoint, Skeleton};
 use glam::DVec3;
 use std::sync::Arc;
 
+pub use crate::skeleton::MAX_TOTAL_GAP_S;
+
 /// Why a clip cannot be analysed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TrackError {
@@ -35,6 +37,15 @@ pub enum TrackError {
         body_id: u32,
         joint: String,
         value: String,
+    },
+    /// The frames' times span far more samples than there are frames (a gap of hours, a
+    /// wrong timestamp): resampling them would take memory out of proportion to the input.
+    #[error("{source_name}: body {body_id}: {detail}")]
+    Gap {
+        source_name: String,
+        body_id: u32,
+        /// Which frames, how far apart, how many samples that makes.
+        detail: String,
     },
     /// The body has fewer joints than the skeleton.
     #[error(
@@ -139,7 +150,15 @@ impl LocalTracks {
         let t0 = source_frames[0].0;
         let t_last = source_frames[source_frames.len() - 1].0;
         let duration_s = (t_last - t0) as f64 * 1e-6;
-        let len = ((duration_s * rate + 1e-3).floor() as usize + 1).max(2);
+        if let Some(detail) = clip.gap_problem(body_id, rate) {
+            return Err(TrackError::Gap {
+                source_name,
+                body_id,
+                detail,
+            });
+        }
+        let samples = (duration_s * rate + 1e-3).floor() + 1.0;
+        let len = (samples as usize).max(2);
         let (positions, pelvis) = resample(sk, &source_frames, &local, t0, len, rate);
         Ok(LocalTracks {
             skeleton: sk.clone(),
