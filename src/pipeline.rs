@@ -188,6 +188,9 @@ pub struct Summary {
     pub sinks: Vec<SinkSummary>,
     /// True when the run ended because `stop` was set (Ctrl-C).
     pub interrupted: bool,
+    /// Engine v2: the actions each body's pairs came from at the end ("1: like
+    /// walk-left"; empty when the stage chose none).
+    pub pairs: String,
 }
 
 /// One target's line of the summary.
@@ -205,7 +208,7 @@ impl Summary {
         let mut s = format!(
             "{} frames captured, {} processed{}, {} sent ({} body-frames, up to {} bodies) in {:.2} s ({:.1} frames/s)\n\
              dropped: {} at capture -> process, {} at process -> send\n\
-             stage: {}\n\
+             stage: {}{}\n\
              capture -> send latency: p50 {}, p99 {}, max {}, beyond the algorithmic delay of {} frames = {:.0} ms at {:.1} Hz",
             t.captured,
             t.processed,
@@ -229,6 +232,11 @@ impl Summary {
             t.dropped_capture,
             t.dropped_process,
             self.stage,
+            if self.pairs.is_empty() {
+                String::new()
+            } else {
+                format!("; pairs {}", self.pairs)
+            },
             human_us(t.latency.p50_us),
             human_us(t.latency.p99_us),
             human_us(t.latency.max_us),
@@ -457,6 +465,7 @@ pub fn run(
             })
             .collect(),
         interrupted: stop.load(Relaxed),
+        pairs: telemetry.pairs(),
     })
 }
 
@@ -675,7 +684,11 @@ fn print_status(done: &AtomicBool, interval: Option<Duration>, delay_ms: f64, t:
             let rate = (snap.sent - last_sent) as f64 / last_status.elapsed().as_secs_f64();
             last_sent = snap.sent;
             last_status = Instant::now();
-            let line = status_line(&snap, rate, delay_ms, &t.style());
+            let mut line = status_line(&snap, rate, delay_ms, &t.style());
+            let pairs = t.pairs();
+            if !pairs.is_empty() {
+                line.push_str(&format!("  pairs {pairs}"));
+            }
             if tty {
                 eprint!("\r\x1b[2K{line}");
                 printed = true;

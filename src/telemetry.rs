@@ -158,6 +158,14 @@ pub struct Telemetry {
     /// Bodies the style stage could not take: more than six at once, a wrong joint
     /// count, or never any reliable hips (counted per frame, left out of the output).
     pub bodies_rejected: AtomicU64,
+    /// Engine v2 bodies that started afresh because their bone lengths jumped (a
+    /// tracker id taken over by another performer).
+    pub bodies_restarted: AtomicU64,
+    /// Engine v2 body-frames passed through unstyled because the hips were not tracked.
+    pub v2_passthrough_body_frames: AtomicU64,
+    /// Engine v2 changes of a body's chosen actions (or of the cadence its gains are
+    /// read at), each cross-faded.
+    pub v2_pair_changes: AtomicU64,
     /// Control commands applied (OSC control port and keyboard).
     pub control_applied: AtomicU64,
     /// Control datagrams dropped as malformed (not OSC, unknown address, wrong types).
@@ -173,6 +181,10 @@ pub struct Telemetry {
     /// The style in effect ("angry 1.00", "neutral"), updated by the process thread when
     /// it changes (rarely; the lock is never held across I/O).
     pub style_label: std::sync::Mutex<String>,
+    /// Engine v2: the actions each body's pairs come from ("1: like walk-left"),
+    /// rewritten by the process thread when a choice changes (try-locked, its buffer
+    /// reused; never held across I/O).
+    pub pairs_label: std::sync::Mutex<String>,
 }
 
 impl Telemetry {
@@ -195,6 +207,14 @@ impl Telemetry {
             .unwrap_or_default()
     }
 
+    /// The chosen-pairs label for the status line ("" when none).
+    pub fn pairs(&self) -> String {
+        self.pairs_label
+            .lock()
+            .map(|s| s.clone())
+            .unwrap_or_default()
+    }
+
     /// A snapshot of every counter.
     pub fn snapshot(&self) -> TelemetrySnapshot {
         TelemetrySnapshot {
@@ -212,6 +232,9 @@ impl Telemetry {
             bodies_started: self.bodies_started.load(Relaxed),
             bodies_released: self.bodies_released.load(Relaxed),
             bodies_rejected: self.bodies_rejected.load(Relaxed),
+            bodies_restarted: self.bodies_restarted.load(Relaxed),
+            v2_passthrough_body_frames: self.v2_passthrough_body_frames.load(Relaxed),
+            v2_pair_changes: self.v2_pair_changes.load(Relaxed),
             control_applied: self.control_applied.load(Relaxed),
             control_malformed: self.control_malformed.load(Relaxed),
             control_rejected: self.control_rejected.load(Relaxed),
@@ -239,6 +262,9 @@ pub struct TelemetrySnapshot {
     pub bodies_started: u64,
     pub bodies_released: u64,
     pub bodies_rejected: u64,
+    pub bodies_restarted: u64,
+    pub v2_passthrough_body_frames: u64,
+    pub v2_pair_changes: u64,
     pub control_applied: u64,
     pub control_malformed: u64,
     pub control_rejected: u64,

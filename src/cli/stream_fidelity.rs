@@ -32,7 +32,7 @@ pub struct Args {
     #[arg(long, value_name = "NAME|FILE")]
     pub emotion: Vec<String>,
     /// Delays d to measure, frames (comma-separated); d = N/2 is always added.
-    #[arg(long, value_name = "D,...", value_delimiter = ',', default_values_t = [0usize, 2, 4, 8])]
+    #[arg(long, value_name = "D,...", value_delimiter = ',', default_values_t = [0usize, 1, 2, 4])]
     pub latency: Vec<usize>,
     /// Analysis window: predictive, mirror, hann, rectangular or all (repeatable) [default: style.analysis_window].
     #[arg(long, value_name = "NAME")]
@@ -40,7 +40,8 @@ pub struct Args {
     /// Analysis window length, seconds [default: style.window_s].
     #[arg(long, value_name = "SECONDS")]
     pub window: Option<f64>,
-    /// Transfer mode: default, thesis or ratio [default: style.mode].
+    /// Transfer mode: v2 (against offline engine v2 with --keep-timing), positions,
+    /// thesis or ratio [default: style.mode].
     #[arg(long, value_name = "MODE")]
     pub mode: Option<String>,
     /// Intensity [default: style.intensity].

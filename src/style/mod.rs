@@ -43,6 +43,9 @@ pub struct StyleConfig {
     pub crossfade_s: f64,
     /// A body unseen for this long releases its state, seconds.
     pub body_timeout_s: f64,
+    /// Engine v2: how many nearest training actions' pairs a body uses (live and
+    /// offline default).
+    pub pairs_k: usize,
 }
 
 impl Default for StyleConfig {
@@ -52,11 +55,12 @@ impl Default for StyleConfig {
             intensity: 1.0,
             mode: "v2".into(),
             window_s: 2.0,
-            latency_frames: 4,
+            latency_frames: 2,
             analysis_window: "predictive".into(),
             max_gain: 0.0,
             crossfade_s: 0.5,
             body_timeout_s: 1.0,
+            pairs_k: crate::style::rotations::transfer::DEFAULT_PAIRS_K,
         }
     }
 }
@@ -117,6 +121,16 @@ impl StyleConfig {
                 "style.body_timeout_s",
                 self.body_timeout_s,
                 "seconds > 0",
+            ));
+        }
+        if !(1..=crate::style::stream::v2::MAX_PAIRS_K).contains(&self.pairs_k) {
+            return Err(KeyError::new(
+                "style.pairs_k",
+                self.pairs_k,
+                format!(
+                    "a whole number of actions in 1..={}",
+                    crate::style::stream::v2::MAX_PAIRS_K
+                ),
             ));
         }
         Ok(())

@@ -81,6 +81,7 @@ pub mod mix;
 pub mod predict;
 #[doc(hidden)]
 pub mod testkit;
+pub mod v2;
 pub mod window;
 
 use crate::post::FilterConfig;
@@ -101,6 +102,9 @@ use library::{LibrarySpec, PreparedStyle, StyleLibrary};
 use mix::StyleMix;
 use std::sync::Arc;
 use std::sync::atomic::Ordering::Relaxed;
+use v2::V2Layout;
+use v2::choice::ChoiceTools;
+use v2::track::V2Track;
 use window::{AnalysisWindow, WindowPlan, WindowScratch};
 
 /// Bodies tracked at once (the Kinect v2 tracks six).
@@ -134,6 +138,8 @@ pub struct StreamOptions {
     /// The most a bin's amplitude may grow by, as a factor (`R' ≤ max_gain·R`); 0 = no
     /// limit. See [`StreamStage`]'s docs.
     pub max_gain: f64,
+    /// Engine v2: how many nearest training actions' pairs each body uses.
+    pub pairs_k: usize,
 }
 
 impl Default for StreamOptions {
@@ -148,9 +154,9 @@ fn unreachable_defaults() -> StreamOptions {
     StreamOptions {
         emotion: library::NEUTRAL.into(),
         intensity: 1.0,
-        mode: TransferMode::Positions,
+        mode: TransferMode::V2,
         window_s: 2.0,
-        latency_frames: 4,
+        latency_frames: 2,
         analysis_window: AnalysisWindow::default(),
         crossfade_s: 0.5,
         body_timeout_s: 1.0,
@@ -158,6 +164,7 @@ fn unreachable_defaults() -> StreamOptions {
         thresholds: ClassThresholds::default(),
         class: None,
         max_gain: 0.0,
+        pairs_k: crate::style::rotations::transfer::DEFAULT_PAIRS_K,
     }
 }
 
@@ -173,9 +180,7 @@ impl StreamOptions {
             .map_err(|e| StreamError::Config {
                 key: "style.mode",
                 message: e,
-            })?
-            // The live stage transfers positions; engine v2 live is a later step.
-            .positional();
+            })?;
         let analysis_window = style
             .analysis_window
             .parse::<AnalysisWindow>()
@@ -196,6 +201,7 @@ impl StreamOptions {
             thresholds: ClassThresholds::default(),
             class: None,
             max_gain: style.max_gain,
+            pairs_k: style.pairs_k,
         })
     }
 
@@ -225,6 +231,9 @@ pub enum StreamError {
     /// The window cannot be planned.
     #[error("streaming window: {0}")]
     Spectrum(#[from] SpectrumError),
+    /// The skeleton has no rotation representation for engine v2.
+    #[error("{0} (or stream with --mode positions)")]
+    Pose(#[from] crate::style::rotations::pose::PoseError),
 }
 
 /// The streaming spectral stage (see the module docs).
@@ -247,6 +256,10 @@ pub struct StreamStage {
     order: [(u32, usize); MAX_BODIES],
     spare: Vec<Body>,
     telemetry: Option<Arc<Telemetry>>,
+    /// Engine v2's shared choice tools (when the stage runs engine v2).
+    choice: Option<ChoiceTools>,
+    /// The chosen actions last reported, per slot, as a hash (0: none).
+    reported_pairs: u64,
 }
 
 impl StreamStage {
@@ -310,11 +323,33 @@ impl StreamStage {
             });
         }
         let plan = WindowPlan::new(options.analysis_window, n, d)?;
-        let layout = Layout::new(skeleton.clone(), n, d, rate_hz, plan.bins());
+        let mut layout = Layout::new(skeleton.clone(), n, d, rate_hz, plan.bins());
+        let mut choice = None;
+        if options.mode == TransferMode::V2 {
+            let v2 = V2Layout::new(
+                &skeleton,
+                n,
+                d,
+                rate_hz,
+                plan.fft_len(),
+                options.crossfade_s,
+                options.pairs_k,
+            )?;
+            // Engine v2 keeps rings of rotations, not of positions.
+            layout.channels.clear();
+            layout.kinect_channel.fill(None);
+            layout.v2 = Some(Arc::new(v2));
+            choice = Some(ChoiceTools::new(n)?);
+        }
         let library = StyleLibrary::new(LibrarySpec {
             channels: layout.channels.iter().map(|c| (c.kinect, c.axis)).collect(),
             fft_len: plan.fft_len(),
             rate_hz,
+            v2_segments: layout
+                .v2
+                .as_ref()
+                .map(|v| v.styled_kinect.clone())
+                .unwrap_or_default(),
         });
         let style = library.prepare(&options.emotion)?;
         let mut stage = StreamStage {
@@ -341,6 +376,8 @@ impl StreamStage {
             last_time_us: None,
             order: [(0, 0); MAX_BODIES],
             telemetry: None,
+            choice,
+            reported_pairs: 0,
         };
         stage.set_style(style);
         // Start settled (no fade from neutral at the start).
@@ -391,6 +428,74 @@ impl StreamStage {
     fn count(&self, f: impl FnOnce(&Telemetry)) {
         if let Some(t) = &self.telemetry {
             f(t);
+        }
+    }
+
+    /// Engine v2: every active body's tables follow the style mixture, cross-fades
+    /// advance by `dt_s`, pairs are chosen when due, the effective gains refreshed; a
+    /// change of the chosen actions is reported to the telemetry. Returns the bodies
+    /// passed through because their hips are not tracked.
+    fn update_v2(&mut self, dt_s: f64) -> u64 {
+        let (Some(lay), Some(tools)) = (self.layout.v2.as_deref(), self.choice.as_mut()) else {
+            return 0;
+        };
+        let terms = self.mix.terms();
+        let mut passthrough = 0;
+        let mut changes = 0;
+        let mut report = 0u64;
+        for (i, s) in self.slots.iter_mut().enumerate() {
+            if !s.active {
+                continue;
+            }
+            let size = s.size_m();
+            let Some(t) = s.v2.as_mut() else { continue };
+            t.sync_terms(terms);
+            t.advance(dt_s, self.options.crossfade_s);
+            t.choose(lay, tools, size);
+            changes += std::mem::take(&mut t.pair_changes);
+            t.refresh_effective(lay);
+            if t.eff_any_styled() && !t.hips_tracked() {
+                passthrough += 1;
+            }
+            report = report.wrapping_mul(31).wrapping_add(pairs_hash(i, s.id, t));
+        }
+        if report != self.reported_pairs {
+            self.reported_pairs = report;
+            self.report_pairs();
+        }
+        if changes > 0 {
+            self.count(|t| {
+                t.v2_pair_changes.fetch_add(changes, Relaxed);
+            });
+        }
+        passthrough
+    }
+
+    /// Writes every body's chosen actions to the telemetry's pairs label (only when they
+    /// changed; the label's buffer is reused).
+    fn report_pairs(&self) {
+        let Some(t) = &self.telemetry else { return };
+        let Ok(mut label) = t.pairs_label.try_lock() else {
+            return;
+        };
+        use std::fmt::Write;
+        label.clear();
+        for s in self.slots.iter().filter(|s| s.active) {
+            let Some(v2) = &s.v2 else { continue };
+            let mut names = v2.chosen_names().peekable();
+            if names.peek().is_none() {
+                continue;
+            }
+            if !label.is_empty() {
+                label.push_str("; ");
+            }
+            let _ = write!(label, "{}: like ", s.id);
+            for (k, name) in names.enumerate() {
+                if k > 0 {
+                    label.push_str(", ");
+                }
+                label.push_str(name);
+            }
         }
     }
 
@@ -445,7 +550,7 @@ impl Stage for StreamStage {
         } else {
             1.0
         };
-        let (mut held, mut started, mut rejected) = (0u64, 0u64, 0u64);
+        let (mut held, mut started, mut rejected, mut restarted) = (0u64, 0u64, 0u64, 0u64);
         let joints = self.layout.joints();
         for body in &frame.bodies {
             if body.joints.len() != joints {
@@ -480,6 +585,7 @@ impl Stage for StreamStage {
                 }
                 Err(_) => rejected += 1,
             }
+            restarted += std::mem::take(&mut s.v2_restarted);
         }
         let timeout_us = self.options.body_timeout_s * 1e6;
         let mut released = 0u64;
@@ -491,6 +597,7 @@ impl Stage for StreamStage {
                 s.advance_class(class_step);
             }
         }
+        let passthrough = self.update_v2(dt_s);
         let target = g - self.layout.d as u64;
         let mut count = 0;
         let mut ctx = OutputContext {
@@ -522,6 +629,12 @@ impl Stage for StreamStage {
         let (emotion, intensity) = self.mix.tag();
         frame.style.emotion = emotion;
         frame.style.intensity = intensity;
+        if restarted + passthrough > 0 {
+            self.count(|t| {
+                t.bodies_restarted.fetch_add(restarted, Relaxed);
+                t.v2_passthrough_body_frames.fetch_add(passthrough, Relaxed);
+            });
+        }
         if held + started + rejected + released > 0 {
             self.count(|t| {
                 t.joints_held.fetch_add(held, Relaxed);
@@ -580,6 +693,19 @@ impl Stage for StreamStage {
         });
         self.rebuild_effects();
     }
+}
+
+/// A hash of one body's chosen actions (which styles' tables, which actions).
+fn pairs_hash(slot: usize, id: u32, t: &V2Track) -> u64 {
+    let mut h = (slot as u64 + 1) * 1_000_003 + u64::from(id);
+    for tt in &t.terms {
+        if tt.style.is_some() && tt.chosen_once {
+            for &a in &tt.chosen[..tt.n_chosen] {
+                h = h.wrapping_mul(131).wrapping_add(a as u64 + 1);
+            }
+        }
+    }
+    h
 }
 
 /// Runs `clip` through a fresh stage frame by frame, as `moodcast stream` would, and
@@ -883,6 +1009,7 @@ pub(crate) mod tests {
         let telemetry = Arc::new(Telemetry::new());
         let mut options = options_with("synthetic", 2, AnalysisWindow::Mirror);
         options.window_s = 1.0;
+        options.mode = TransferMode::Positions;
         let mut stage = stage_with(&model, &clip, options).with_telemetry(telemetry.clone());
         let mut out = Vec::new();
         for frame in &clip.frames {

@@ -86,11 +86,20 @@ pub fn pairs_of<'a>(model: &'a RotationModel, actions: &[String]) -> Vec<Pair<'a
 /// c_neutral / c_input)`, so that the input's step harmonics meet theirs; 1 where a
 /// cadence is unknown.
 pub fn cadence_factors(pair: &Pair, input_cadence_hz: Option<f64>) -> (f64, f64) {
-    match (
+    cadence_factor_values(
         input_cadence_hz,
         pair.styled.cadence_hz,
         pair.neutral.cadence_hz,
-    ) {
+    )
+}
+
+/// [`cadence_factors`] from the three cadences (input, styled clip, neutral clip), Hz.
+pub fn cadence_factor_values(
+    input_cadence_hz: Option<f64>,
+    styled_cadence_hz: Option<f64>,
+    neutral_cadence_hz: Option<f64>,
+) -> (f64, f64) {
+    match (input_cadence_hz, styled_cadence_hz, neutral_cadence_hz) {
         (Some(c), Some(s), Some(n)) if c > 0.0 => (
             (s / c).clamp(1.0 / MAX_CADENCE_RATIO, MAX_CADENCE_RATIO),
             (n / c).clamp(1.0 / MAX_CADENCE_RATIO, MAX_CADENCE_RATIO),

@@ -282,7 +282,7 @@ fn kinect_parent_first() -> Vec<KinectJoint> {
 }
 
 /// The pelvis position of a body: SpineBase, or the middle of the hips.
-fn pelvis_of(tree: &SegmentTree, joints: &[DVec3]) -> DVec3 {
+pub fn pelvis_of(tree: &SegmentTree, joints: &[DVec3]) -> DVec3 {
     match tree.segments[0].joint {
         Some(j) => joints[j],
         None => (joints[tree.hips.0] + joints[tree.hips.1]) * 0.5,
@@ -490,22 +490,35 @@ impl BodyPose {
 
     /// World positions of every joint from segment globals, the pelvis and offsets.
     pub fn place(&self, offsets: &[DVec3], pelvis: DVec3, global: &[DQuat], out: &mut [DVec3]) {
-        let mut seg_pos = [DVec3::ZERO; crate::skeleton::KINECT_JOINT_COUNT];
-        seg_pos[0] = pelvis;
-        for &u in &self.tree.order {
-            let at = self.tree.segment_at[u];
-            let p = if at == Some(0) {
-                pelvis
-            } else {
-                match self.tree.carriers[u] {
-                    Some(a) => seg_pos[a] + global[a] * offsets[u],
-                    None => offsets[u],
-                }
-            };
-            out[u] = p;
-            if let Some(s) = at {
-                seg_pos[s] = p;
+        place_joints(&self.tree, offsets, pelvis, global, out);
+    }
+}
+
+/// World positions of every joint of `tree` from segment globals, the pelvis and each
+/// joint's offset in its carrier's frame (the world position for joints that pass
+/// through), parent first. Allocates nothing.
+pub fn place_joints(
+    tree: &SegmentTree,
+    offsets: &[DVec3],
+    pelvis: DVec3,
+    global: &[DQuat],
+    out: &mut [DVec3],
+) {
+    let mut seg_pos = [DVec3::ZERO; crate::skeleton::KINECT_JOINT_COUNT];
+    seg_pos[0] = pelvis;
+    for &u in &tree.order {
+        let at = tree.segment_at[u];
+        let p = if at == Some(0) {
+            pelvis
+        } else {
+            match tree.carriers[u] {
+                Some(a) => seg_pos[a] + global[a] * offsets[u],
+                None => offsets[u],
             }
+        };
+        out[u] = p;
+        if let Some(s) = at {
+            seg_pos[s] = p;
         }
     }
 }
@@ -533,7 +546,7 @@ pub fn rest_direction(skeleton: &Skeleton, child: usize) -> DVec3 {
 
 /// The position of segment `s` in a frame's joint positions (the virtual pelvis: the
 /// middle of the hips).
-fn joint_or_pelvis(tree: &SegmentTree, s: usize, p: &[DVec3]) -> DVec3 {
+pub fn joint_or_pelvis(tree: &SegmentTree, s: usize, p: &[DVec3]) -> DVec3 {
     match tree.segments[s].joint {
         Some(j) => p[j],
         None => pelvis_of(tree, p),
@@ -550,8 +563,19 @@ pub fn orientations(
     rest: &[DVec3],
     previous: Option<&[DQuat]>,
 ) -> Vec<DQuat> {
-    let segs = tree.segments.len();
-    let mut g = vec![DQuat::IDENTITY; segs];
+    let mut g = vec![DQuat::IDENTITY; tree.segments.len()];
+    orientations_into(tree, p, rest, previous, &mut g);
+    g
+}
+
+/// [`orientations`] into `g` (one per segment), allocating nothing: the live stage's.
+pub fn orientations_into(
+    tree: &SegmentTree,
+    p: &[DVec3],
+    rest: &[DVec3],
+    previous: Option<&[DQuat]>,
+    g: &mut [DQuat],
+) {
     for (s, seg) in tree.segments.iter().enumerate() {
         let parent = seg.parent.map(|q| g[q]);
         let keep = || match (previous, seg.parent) {
@@ -580,7 +604,6 @@ pub fn orientations(
             FrameRule::Leaf => parent.unwrap_or(DQuat::IDENTITY),
         };
     }
-    g
 }
 
 /// Heading angles unwrapped (no 2π jumps) and smoothed by a centred moving average of

@@ -5,6 +5,8 @@
 
 use super::effects::Effects;
 use super::predict::{AR_ORDER, LagSums, SharedPredictor, at};
+use super::v2::V2Layout;
+use super::v2::track::V2Track;
 use super::window::{WindowPlan, WindowScratch, sum4};
 use crate::post::bones::BoneRestorer;
 use crate::post::one_euro::{OneEuroBody, OneEuroParams};
@@ -31,7 +33,7 @@ fn classify_every(n: usize) -> usize {
 }
 
 /// A ring of the last `n` samples of one channel, oldest first.
-type Ring = LocalRb<Heap<f64>>;
+pub(super) type Ring = LocalRb<Heap<f64>>;
 
 /// One channel: a skeleton joint's coordinate on one axis of the body-local frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -65,6 +67,9 @@ pub struct Layout {
     pub spine_base: Option<usize>,
     pub hip_left: Option<usize>,
     pub hip_right: Option<usize>,
+    /// The live engine v2 layout when the stage runs engine v2 (then `channels` is
+    /// empty: the positional rings are not kept).
+    pub v2: Option<std::sync::Arc<V2Layout>>,
 }
 
 impl Layout {
@@ -107,6 +112,7 @@ impl Layout {
             d,
             class_memory_evaluations: (CLASS_MEMORY_S * rate_hz / classify_every(n) as f64)
                 .max(1.0),
+            v2: None,
         }
     }
 
@@ -211,6 +217,10 @@ pub struct BodySlot {
     row: Vec<f32>,
     /// One channel's per-bin displacement contributions, `bins` values, metres.
     contrib: Vec<f32>,
+    /// The body's engine v2 state (when the stage runs engine v2).
+    pub v2: Option<V2Track>,
+    /// Times the v2 track started afresh in the last ingest (bone lengths jumped).
+    pub v2_restarted: u64,
 }
 
 impl BodySlot {
@@ -261,6 +271,8 @@ impl BodySlot {
             delta: vec![DVec3::ZERO; j],
             row: vec![0.0; layout.bins],
             contrib: vec![0.0; layout.bins],
+            v2: layout.v2.as_deref().map(V2Track::new),
+            v2_restarted: 0,
         }
     }
 
@@ -279,6 +291,9 @@ impl BodySlot {
         self.class_evaluations = 0.0;
         self.energy_upper = 0.0;
         self.energy_lower = 0.0;
+        if let Some(t) = &mut self.v2 {
+            t.release();
+        }
     }
 
     /// Styles the body as `class` from now on, without a cross-fade.
@@ -463,6 +478,18 @@ impl BodySlot {
             self.rec_frame[r] = frame;
         }
         self.rec_head = 0;
+        self.push_v2(layout, true);
+    }
+
+    /// Hands the newest record to the engine v2 track, if any.
+    fn push_v2(&mut self, layout: &Layout, start: bool) {
+        if let (Some(t), Some(l)) = (&mut self.v2, layout.v2.as_deref()) {
+            let j = layout.joints();
+            let r = self.rec_head;
+            if t.push(l, &self.rec_joints[r * j..(r + 1) * j], start) {
+                self.v2_restarted += 1;
+            }
+        }
     }
 
     fn push_current(&mut self, layout: &Layout, frame: BodyFrame) {
@@ -482,6 +509,7 @@ impl BodySlot {
         self.rec_joints[r * j..(r + 1) * j].copy_from_slice(&self.cur_joints);
         self.rec_local[r * j..(r + 1) * j].copy_from_slice(&self.cur_local);
         self.rec_frame[r] = frame;
+        self.push_v2(layout, false);
     }
 
     /// Pushes the sample a fraction `w` of the way from the newest record to the
@@ -514,6 +542,7 @@ impl BodySlot {
         }
         let h = pelvis_height(layout, &self.rec_local[next * j..(next + 1) * j]);
         self.pelvis_ring.push_overwrite(h);
+        self.push_v2(layout, false);
     }
 
     fn reclassify(&mut self, layout: &Layout, thresholds: &ClassThresholds) {
@@ -584,6 +613,18 @@ impl BodySlot {
         let layout = ctx.layout;
         let j = layout.joints();
         let r = (self.rec_head + layout.d + 1 - o.min(layout.d)) % (layout.d + 1);
+        if let (Some(t), Some(l)) = (&mut self.v2, layout.v2.as_deref()) {
+            t.output(
+                l,
+                ctx.plan,
+                ctx.scratch,
+                o,
+                &self.rec_joints[r * j..(r + 1) * j],
+                &mut self.out,
+            );
+            self.filter_output(ctx, out_g);
+            return;
+        }
         let styled = match ctx.follow {
             Some(plan) if ctx.effects.active => {
                 self.displacements(ctx, o, plan);
@@ -606,6 +647,11 @@ impl BodySlot {
                 .restorer
                 .restore(&self.rec_joints[r * j..(r + 1) * j], &mut self.out);
         }
+        self.filter_output(ctx, out_g);
+    }
+
+    /// The optional One Euro filter on the output.
+    fn filter_output(&mut self, ctx: &OutputContext<'_>, out_g: u64) {
         if let Some(p) = ctx.filter {
             let dt = match self.last_out_g {
                 Some(prev) if out_g > prev => (out_g - prev) as f64 * ctx.period_s,
@@ -751,7 +797,7 @@ fn pelvis_height(layout: &Layout, local: &[DVec3]) -> f64 {
 }
 
 /// Pushes `v` into a full ring, keeping its lagged sums in step.
-fn push_sample(ring: &mut Ring, lag: &mut LagSums, v: f64) {
+pub(super) fn push_sample(ring: &mut Ring, lag: &mut LagSums, v: f64) {
     let (older, newer) = ring.as_slices();
     lag.push(older, newer, v);
     ring.push_overwrite(v);

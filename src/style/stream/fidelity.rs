@@ -23,7 +23,8 @@
 use super::{StreamError, StreamOptions, stream_clip};
 use crate::skeleton::Clip;
 use crate::style::model::StyleModel;
-use crate::style::transfer::{TransferError, TransferOptions, stylize_clip};
+use crate::style::rotations::transfer::{V2Error, V2Options, stylize_clip as stylize_v2};
+use crate::style::transfer::{TransferError, TransferMode, TransferOptions, stylize_clip};
 use glam::DVec3;
 
 /// Why a clip cannot be measured.
@@ -33,6 +34,8 @@ pub enum FidelityError {
     Stream(#[from] StreamError),
     #[error(transparent)]
     Transfer(#[from] TransferError),
+    #[error(transparent)]
+    V2(#[from] V2Error),
 }
 
 /// Which body-part class the stream uses.
@@ -148,13 +151,26 @@ pub fn measure_clip(
         intensity: options.intensity,
         ..transfer.clone()
     };
-    let (offline, report) = stylize_clip(clip, model, &offline_options)?;
     let mut options = options.clone();
-    if class == ClassChoice::Offline
-        && let Some(b) = report.bodies.first()
-    {
-        options.class = Some(b.class);
-    }
+    let offline = if options.mode == TransferMode::V2 {
+        // Engine v2 offline with the input's timing (a stream cannot change tempo), its
+        // pairs chosen on the whole clip; the stream chooses its own, live.
+        let v2 = V2Options {
+            intensity: options.intensity,
+            pairs_k: options.pairs_k,
+            keep_timing: true,
+            ..V2Options::default()
+        };
+        stylize_v2(clip, model, &v2)?.0
+    } else {
+        let (offline, report) = stylize_clip(clip, model, &offline_options)?;
+        if class == ClassChoice::Offline
+            && let Some(b) = report.bodies.first()
+        {
+            options.class = Some(b.class);
+        }
+        offline
+    };
     let options = &options;
     let period_us = 1e6 / rate;
     let mut delays: Vec<usize> = latencies.to_vec();

@@ -7,6 +7,7 @@
 //! resampling happen there, off the process thread) before it passes the name on, and
 //! the stage then only looks the name up.
 
+use super::v2::prepared::LiveStyle;
 use crate::skeleton::KinectJoint;
 use crate::style::classes::BodyClass;
 use crate::style::model::{Axis, ModelError, StyleModel};
@@ -44,6 +45,9 @@ pub struct PreparedStyle {
     pub classes: [Arc<ClassTable>; 3],
     /// Per stage channel: whether the model has data for it.
     pub has_channel: Vec<bool>,
+    /// The model's engine v2 data on the live v2 stage's segments (`None`: the model has
+    /// none, or the stage does not run engine v2).
+    pub v2: Option<Arc<LiveStyle>>,
 }
 
 /// What the library prepares styles for: the stage's channels and bins.
@@ -55,6 +59,8 @@ pub struct LibrarySpec {
     pub fft_len: usize,
     /// Sample rate, Hz.
     pub rate_hz: f64,
+    /// The live engine v2 stage's styled segments (empty: the stage is positional).
+    pub v2_segments: Vec<KinectJoint>,
 }
 
 impl LibrarySpec {
@@ -161,5 +167,8 @@ pub fn prepare_model(model: &StyleModel, spec: &LibrarySpec) -> Result<PreparedS
             pick(BodyClass::WholeBody)?,
         ],
         has_channel,
+        v2: (!spec.v2_segments.is_empty())
+            .then(|| LiveStyle::of(model, &spec.v2_segments).map(Arc::new))
+            .flatten(),
     })
 }

@@ -215,6 +215,7 @@ mod tests {
             body_size_m: 1.0,
             classes: [t.clone(), t.clone(), t],
             has_channel: vec![],
+            v2: None,
         })
     }
 

@@ -368,6 +368,25 @@ impl WindowPlan {
     }
 }
 
+impl WindowPlan {
+    /// From the spectrum of the last [`WindowPlan::analyse`], fills `scratch.at_tap` only
+    /// (what engine v2's multiplicative gains need: `Δ = Σ_{k≥1} (g[k] − 1)·at_tap[k]`).
+    pub fn project_tap(&self, o: usize, scratch: &mut WindowScratch) {
+        let taps = self.taps(o);
+        for ((p, u), t) in scratch.at_tap.iter_mut().zip(&scratch.spectrum).zip(taps) {
+            *p = u.re * t.re - u.im * t.im;
+        }
+    }
+
+    /// From the spectrum of the last [`WindowPlan::analyse`], the amplitude of every bin
+    /// in the model's units (a sinusoid of amplitude `a` reads `a`) into `out`.
+    pub fn amplitudes(&self, scratch: &WindowScratch, out: &mut [f32]) {
+        for ((a, u), s) in out.iter_mut().zip(&scratch.spectrum).zip(&self.amp_scale) {
+            *a = (u.re * u.re + u.im * u.im).sqrt() * s;
+        }
+    }
+}
+
 /// `dst[i] = (src[i] − mean) as f32`.
 fn centre_into(dst: &mut [f32], src: &[f64], mean: f64) {
     for (d, x) in dst.iter_mut().zip(src) {

@@ -1,0 +1,269 @@
+//! The live stage on engine v2 (issue "The live stage on engine v2"), on the bundled
+//! real Kinect recordings: hands do not flip, inferred legs are not stylized into flails,
+//! a body without tracked hips passes through, a Kinect id taken over by another
+//! performer starts afresh, dropped frames and clock jumps keep the output whole.
+
+use moodcast::formats::read_clip;
+use moodcast::pipeline::Stage;
+use moodcast::skeleton::{Clip, Frame, KinectJoint, TrackingState};
+use moodcast::style::stream::{StreamOptions, StreamStage, stream_clip};
+use moodcast::style::transfer::TransferMode;
+use moodcast::telemetry::Telemetry;
+use std::sync::Arc;
+use std::sync::atomic::Ordering::Relaxed;
+
+fn fixture(name: &str) -> Clip {
+    let path = moodcast::testdata::fixtures().join(name);
+    read_clip(&path, &Default::default())
+        .unwrap_or_else(|e| panic!("{name}: {e}"))
+        .0
+}
+
+fn v2(emotion: &str, d: usize) -> StreamOptions {
+    StreamOptions {
+        emotion: emotion.into(),
+        mode: TransferMode::V2,
+        latency_frames: d,
+        ..StreamOptions::default()
+    }
+}
+
+/// Per-frame angle changes (degrees) of the wrist→hand directions of body `id` over
+/// frames `range`, both hands.
+fn hand_turns(clip: &Clip, frames: std::ops::Range<usize>) -> Vec<f64> {
+    let sk = &clip.skeleton;
+    let pairs = [
+        (KinectJoint::WristLeft, KinectJoint::HandLeft),
+        (KinectJoint::WristRight, KinectJoint::HandRight),
+    ]
+    .map(|(w, h)| (sk.kinect_index(w).unwrap(), sk.kinect_index(h).unwrap()));
+    let mut out = Vec::new();
+    for i in frames.start + 1..frames.end {
+        let (Some(a), Some(b)) = (
+            clip.frames[i - 1].bodies.first(),
+            clip.frames[i].bodies.first(),
+        ) else {
+            continue;
+        };
+        for &(w, h) in &pairs {
+            let da = (a.joints[h].position - a.joints[w].position).normalize_or_zero();
+            let db = (b.joints[h].position - b.joints[w].position).normalize_or_zero();
+            if da != glam::DVec3::ZERO && db != glam::DVec3::ZERO {
+                out.push(da.angle_between(db).to_degrees());
+            }
+        }
+    }
+    out
+}
+
+fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+#[test]
+fn styled_hands_turn_at_most_one_and_a_half_times_as_fast_as_the_input() {
+    let d = 2;
+    for name in ["kinect-v2/Ges01_wavehand.csv", "kinect-v2/Rec01_joints.csv"] {
+        let clip = fixture(name);
+        let n = clip.frames.len();
+        let input = hand_turns(&clip, 0..n - d);
+        let (mi, pi) = (quantile(input.clone(), 0.5), quantile(input.clone(), 0.99));
+        for emotion in ["angry", "happy", "sad"] {
+            let out = stream_clip(&clip, &v2(emotion, d)).unwrap();
+            let styled = hand_turns(&out, d..n);
+            let (mo, po) = (quantile(styled.clone(), 0.5), quantile(styled, 0.99));
+            println!(
+                "{name} {emotion}: wrist->hand turn per frame median {mi:.2}° -> {mo:.2}°, p99 {pi:.2}° -> {po:.2}°"
+            );
+            assert!(
+                mo <= 1.5 * mi + 1e-9,
+                "{name} {emotion}: median {mo} vs {mi}"
+            );
+            assert!(po <= 1.5 * pi + 1e-9, "{name} {emotion}: p99 {po} vs {pi}");
+        }
+    }
+}
+
+#[test]
+fn inferred_legs_of_a_seated_performer_are_not_stylized_into_flails() {
+    // Rec01: the performer sits; the tracker infers 94-98 % of the leg samples.
+    let d = 2;
+    let clip = fixture("kinect-v2/Rec01_joints.csv");
+    let sk = &clip.skeleton;
+    let legs: Vec<usize> = [
+        KinectJoint::KneeLeft,
+        KinectJoint::AnkleLeft,
+        KinectJoint::FootLeft,
+        KinectJoint::KneeRight,
+        KinectJoint::AnkleRight,
+        KinectJoint::FootRight,
+    ]
+    .iter()
+    .map(|&k| sk.kinect_index(k).unwrap())
+    .collect();
+    let out = stream_clip(&clip, &v2("angry", d)).unwrap();
+    let (mut moved, mut samples, mut inferred) = (0.0f64, 0usize, 0usize);
+    for i in d + 1..clip.frames.len() {
+        let (Some(a), Some(b), Some(x)) = (
+            out.frames[i - 1].bodies.first(),
+            out.frames[i].bodies.first(),
+            clip.frames[i - d].bodies.first(),
+        ) else {
+            continue;
+        };
+        for &j in &legs {
+            if x.joints[j].state == TrackingState::Inferred {
+                inferred += 1;
+                assert_eq!(b.joints[j].state, TrackingState::Inferred, "flag kept");
+                moved = moved.max(a.joints[j].position.distance(b.joints[j].position));
+                samples += 1;
+            }
+        }
+    }
+    println!("Rec01: {inferred} inferred leg samples; largest output step of one {moved:.3} m");
+    assert!(samples > 1000);
+    // Held or passed through: an inferred leg joint never jumps more than 15 cm a frame
+    // (4.5 m/s), as a flail would.
+    assert!(
+        moved < 0.15,
+        "an inferred leg joint moved {moved} m in one frame"
+    );
+}
+
+#[test]
+fn a_body_without_tracked_hips_passes_through_until_they_are_tracked() {
+    let d = 2;
+    let mut clip = fixture("kinect-v2/Ges01_wavehand.csv");
+    let sk = clip.skeleton.clone();
+    let hips = [
+        KinectJoint::SpineBase,
+        KinectJoint::HipLeft,
+        KinectJoint::HipRight,
+    ]
+    .map(|k| sk.kinect_index(k).unwrap());
+    for f in &mut clip.frames[70..110] {
+        for b in &mut f.bodies {
+            for &h in &hips {
+                b.joints[h].state = TrackingState::NotTracked;
+            }
+        }
+    }
+    let telemetry = Arc::new(Telemetry::new());
+    let mut stage = StreamStage::new(sk.clone(), clip.effective_rate_hz(), &v2("angry", d))
+        .unwrap()
+        .with_telemetry(telemetry.clone());
+    let mut out = Vec::new();
+    for f in &clip.frames {
+        let mut w = Frame::default();
+        w.copy_from(f);
+        stage.process(&mut w);
+        out.push(w);
+    }
+    // Well inside the untracked stretch (after the 0.5 s fade), the output is the input
+    // of d frames earlier as the stage holds it: the arms and head as given.
+    let hand = sk.kinect_index(KinectJoint::HandRight).unwrap();
+    // Frames whose d predecessors are one period apart each (the recording drops a
+    // frame now and then; there the grid interpolates).
+    let on_grid = |i: usize| {
+        let dt = clip.frames[i].time_us - clip.frames[i - d].time_us;
+        (dt as f64 - d as f64 * 1e6 / 30.0).abs() < 5e3
+    };
+    let mut checked = 0;
+    // (Joints the input marks unreliable are held by the stage, as in every mode.)
+    let reliable = |i: usize| clip.frames[i - d].bodies[0].joints[hand].is_reliable();
+    for i in (70 + 15 + d..110).filter(|&i| on_grid(i) && reliable(i)) {
+        checked += 1;
+        let got = &out[i].bodies[0].joints;
+        let want = &clip.frames[i - d].bodies[0].joints;
+        assert!(
+            got[hand].position.distance(want[hand].position) < 1e-9,
+            "frame {i}: styled while the hips are not tracked: {} vs {} ({:?} {:?})",
+            got[hand].position,
+            want[hand].position,
+            got[hand].state,
+            want[hand].state
+        );
+    }
+    assert!(checked > 10, "{checked} frames checked");
+    // Styled before and after.
+    let styled = |i: usize| {
+        out[i].bodies[0].joints[hand]
+            .position
+            .distance(clip.frames[i - d].bodies[0].joints[hand].position)
+            > 1e-4
+    };
+    assert!(styled(65) && (130..150).any(styled));
+    assert!(telemetry.v2_passthrough_body_frames.load(Relaxed) > 20);
+}
+
+#[test]
+fn a_kinect_id_taken_over_by_another_performer_starts_afresh() {
+    let d = 2;
+    let clip = fixture("kinect-v2/Ges01_wavehand.csv");
+    let mut frames: Vec<Frame> = clip.frames.clone();
+    // A second performer, 30 % larger, under the same id from frame 80 on.
+    for f in &mut frames[80..] {
+        for b in &mut f.bodies {
+            let base = b.joints[0].position;
+            for j in &mut b.joints {
+                j.position = base + (j.position - base) * 1.3;
+            }
+        }
+    }
+    let telemetry = Arc::new(Telemetry::new());
+    let mut stage = StreamStage::new(clip.skeleton.clone(), 30.0, &v2("angry", d))
+        .unwrap()
+        .with_telemetry(telemetry.clone());
+    let mut last = Frame::default();
+    for f in &frames {
+        last.copy_from(f);
+        stage.process(&mut last);
+        assert!(
+            last.bodies
+                .iter()
+                .all(|b| b.joints.iter().all(|j| j.position.is_finite()))
+        );
+    }
+    assert_eq!(telemetry.bodies_restarted.load(Relaxed), 1);
+    // The new performer's forearm, not the old one's.
+    let (e, w) = (
+        clip.skeleton.kinect_index(KinectJoint::ElbowRight).unwrap(),
+        clip.skeleton.kinect_index(KinectJoint::WristRight).unwrap(),
+    );
+    let got = last.bodies[0].joints[e]
+        .position
+        .distance(last.bodies[0].joints[w].position);
+    let src = &frames[frames.len() - 1 - d].bodies[0].joints;
+    let want = src[e].position.distance(src[w].position);
+    assert!(
+        (got / want - 1.0).abs() < 0.1,
+        "forearm {got} m vs {want} m"
+    );
+}
+
+#[test]
+fn dropped_frames_and_clock_jumps_keep_engine_v2_whole() {
+    let clip = fixture("kinect-v2/Ges01_wavehand.csv");
+    let mut frames: Vec<Frame> = clip.frames.clone();
+    frames.drain(60..66); // a dropped stretch: the grid advances, the gap is interpolated
+    for f in &mut frames[100..] {
+        f.time_us += 5_000_000; // the clock jumps 5 s ahead
+    }
+    let mut stage = StreamStage::new(clip.skeleton.clone(), 30.0, &v2("sad", 2)).unwrap();
+    let mut shown = 0;
+    for f in &frames {
+        let mut w = Frame::default();
+        w.copy_from(f);
+        stage.process(&mut w);
+        for b in &w.bodies {
+            assert!(b.joints.iter().all(|j| j.position.is_finite()));
+            shown += 1;
+        }
+    }
+    assert!(
+        shown > frames.len() - 10,
+        "{shown} of {} frames shown",
+        frames.len()
+    );
+}
