@@ -4,7 +4,11 @@
 //! performer six times, 0.8 m apart, time-shifted), styled with `angry` learned from the
 //! fixtures, the default predictive window, d = 4, at window lengths N = 32, 64 and 128
 //! samples (30 Hz); also the rectangular window, and the stage with no style (its floor).
-//! Each iteration copies one input frame and processes it.
+//! These are the positional stage (`--mode positions`). Engine v2 live (`v2_*`, the
+//! default): the shipped `angry` model, N = 64, d = 2, one and six bodies, with the
+//! choice of pairs every 0.5 s, feet IK and forward kinematics included; and the same
+//! with the style changing every 2 s (cross-fades and pair changes in the measured
+//! frames). Each iteration copies one input frame and processes it.
 //!
 //! `cargo bench --bench stream_stage`
 
@@ -15,6 +19,7 @@ use moodcast::skeleton::{Clip, Frame};
 use moodcast::style::stream::testkit::{crowd, fixture_model};
 use moodcast::style::stream::window::AnalysisWindow;
 use moodcast::style::stream::{StreamOptions, StreamStage};
+use moodcast::style::transfer::TransferMode;
 use std::sync::OnceLock;
 
 fn main() {
@@ -43,6 +48,7 @@ fn stage(n: usize, window: AnalysisWindow, styled: bool) -> StreamStage {
         window_s: n as f64 / 30.0,
         latency_frames: 4,
         analysis_window: window,
+        mode: TransferMode::Positions,
         ..StreamOptions::default()
     };
     let mut s = StreamStage::new(clip().skeleton.clone(), 30.0, &options).expect("a stage");
@@ -93,4 +99,56 @@ fn one_body_rectangular(bencher: Bencher, n: usize) {
 #[divan::bench(args = [64])]
 fn one_body_neutral(bencher: Bencher, n: usize) {
     run_styled(bencher, 1, n, AnalysisWindow::default(), false);
+}
+
+/// An engine v2 stage with the shipped angry style (sad and happy prepared).
+fn v2_stage() -> StreamStage {
+    let options = StreamOptions {
+        emotion: "angry".into(),
+        window_s: 64.0 / 30.0,
+        latency_frames: 2,
+        mode: TransferMode::V2,
+        ..StreamOptions::default()
+    };
+    let s = StreamStage::new(clip().skeleton.clone(), 30.0, &options).expect("a v2 stage");
+    for name in ["sad", "happy"] {
+        s.library().prepare(name).expect("a shipped style");
+    }
+    s
+}
+
+fn run_v2(bencher: Bencher, bodies: usize, switching: bool) {
+    use moodcast::pipeline::ControlCommand;
+    let input = frames(bodies);
+    let mut s = v2_stage();
+    let mut work = Frame::default();
+    for f in input.iter().cycle().take(200) {
+        work.copy_from(f);
+        s.process(&mut work);
+    }
+    let styles = ["sad", "happy", "angry"].map(|e| ControlCommand::Emotion(e.into()));
+    let mut i = 0;
+    bencher.bench_local(|| {
+        if switching && i % 60 == 0 {
+            s.control(&styles[(i / 60) % 3]);
+        }
+        work.copy_from(&input[i % input.len()]);
+        i += 1;
+        s.process(black_box(&mut work));
+    });
+}
+
+#[divan::bench]
+fn v2_one_body_n64(bencher: Bencher) {
+    run_v2(bencher, 1, false);
+}
+
+#[divan::bench]
+fn v2_six_bodies_n64(bencher: Bencher) {
+    run_v2(bencher, 6, false);
+}
+
+#[divan::bench]
+fn v2_six_bodies_n64_switching_styles(bencher: Bencher) {
+    run_v2(bencher, 6, true);
 }

@@ -338,8 +338,8 @@ impl StreamStage {
             // Engine v2 keeps rings of rotations, not of positions.
             layout.channels.clear();
             layout.kinect_channel.fill(None);
+            choice = Some(ChoiceTools::new(n, v2.cadence_samples)?);
             layout.v2 = Some(Arc::new(v2));
-            choice = Some(ChoiceTools::new(n)?);
         }
         let library = StyleLibrary::new(LibrarySpec {
             channels: layout.channels.iter().map(|c| (c.kinect, c.axis)).collect(),

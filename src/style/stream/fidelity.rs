@@ -131,6 +131,38 @@ fn at_time<'a>(
     f.body(id).map(|b| b.joints.as_slice())
 }
 
+/// The offline output the stream is measured against, and the stream options to use
+/// (with the offline class when `class` asks for it).
+fn offline_reference(
+    clip: &Clip,
+    model: &StyleModel,
+    options: &StreamOptions,
+    offline_options: &TransferOptions,
+    class: ClassChoice,
+) -> Result<(Clip, StreamOptions), FidelityError> {
+    let mut options = options.clone();
+    let offline = if options.mode == TransferMode::V2 {
+        // Engine v2 offline with the input's timing (a stream cannot change tempo), its
+        // pairs chosen on the whole clip; the stream chooses its own, live.
+        let v2 = V2Options {
+            intensity: options.intensity,
+            pairs_k: options.pairs_k,
+            keep_timing: true,
+            ..V2Options::default()
+        };
+        stylize_v2(clip, model, &v2)?.0
+    } else {
+        let (offline, report) = stylize_clip(clip, model, offline_options)?;
+        if class == ClassChoice::Offline
+            && let Some(b) = report.bodies.first()
+        {
+            options.class = Some(b.class);
+        }
+        offline
+    };
+    Ok((offline, options))
+}
+
 /// Measures `clip` against its offline transfer by `model` for every delay in
 /// `latencies` (frames) and the centred delay `n/2` (added when missing). `options` gives the style (its `emotion` must name `model`), the
 /// window and the mode; `transfer` the offline settings (mode and intensity are taken
@@ -151,26 +183,7 @@ pub fn measure_clip(
         intensity: options.intensity,
         ..transfer.clone()
     };
-    let mut options = options.clone();
-    let offline = if options.mode == TransferMode::V2 {
-        // Engine v2 offline with the input's timing (a stream cannot change tempo), its
-        // pairs chosen on the whole clip; the stream chooses its own, live.
-        let v2 = V2Options {
-            intensity: options.intensity,
-            pairs_k: options.pairs_k,
-            keep_timing: true,
-            ..V2Options::default()
-        };
-        stylize_v2(clip, model, &v2)?.0
-    } else {
-        let (offline, report) = stylize_clip(clip, model, &offline_options)?;
-        if class == ClassChoice::Offline
-            && let Some(b) = report.bodies.first()
-        {
-            options.class = Some(b.class);
-        }
-        offline
-    };
+    let (offline, options) = offline_reference(clip, model, options, &offline_options, class)?;
     let options = &options;
     let period_us = 1e6 / rate;
     let mut delays: Vec<usize> = latencies.to_vec();

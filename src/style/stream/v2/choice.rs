@@ -36,16 +36,16 @@ pub struct ChoiceTools {
 }
 
 impl ChoiceTools {
-    /// Tools for windows of `n` samples.
-    pub fn new(n: usize) -> Result<ChoiceTools, SpectrumError> {
+    /// Tools for windows of `n` samples and `cadence_samples` of separation history.
+    pub fn new(n: usize, cadence_samples: usize) -> Result<ChoiceTools, SpectrumError> {
         let plan = WindowPlan::new(AnalysisWindow::Hann, n, 0)?;
-        let fft = RealFftPlanner::<f64>::new().plan_fft_forward(cadence_fft_len(n));
+        let fft = RealFftPlanner::<f64>::new().plan_fft_forward(cadence_fft_len(cadence_samples));
         Ok(ChoiceTools {
             scratch: plan.make_scratch(),
             plan,
             cadence_scratch: fft.make_scratch_vec(),
             cadence_fft: fft,
-            cadence_window: hann(n),
+            cadence_window: hann(cadence_samples),
             predictor: SharedPredictor::default(),
         })
     }
@@ -224,7 +224,7 @@ impl V2Track {
     /// the strongest 0.3–3 Hz peak of the ankles' separation along its principal
     /// horizontal direction, over the window; `None` when the feet do not alternate.
     fn cadence(&mut self, lay: &V2Layout, tools: &mut ChoiceTools) -> Option<f64> {
-        let n = lay.n;
+        let n = self.separation.len();
         if lay.legs.len() < 2 {
             return None;
         }
@@ -248,7 +248,7 @@ impl V2Track {
         buf.fill(0.0);
         let (mut sum, mut sq) = (0.0, 0.0);
         for back in 0..n {
-            let i = (self.head + n - back) % n;
+            let i = (self.sep_head + n - back) % n;
             let s = self.separation[i];
             let v = (s[0] - mx) * dx + (s[1] - mz) * dz;
             buf[n - 1 - back] = v;

@@ -47,6 +47,9 @@ use crate::style::rotations::feet::Leg;
 use crate::style::rotations::pose::{FrameRule, PoseError, SegmentTree, rest_direction};
 use glam::DVec3;
 
+/// Seconds of the ankles' separation the cadence is read from (several strides: a
+/// 2 s window holds fewer than two at a slow walk).
+pub const CADENCE_HISTORY_S: f64 = 6.0;
 /// Seconds between two choices of pairs for a body.
 pub const CHOICE_EVERY_S: f64 = 0.5;
 /// Seconds over which the heading is averaged (causally).
@@ -112,6 +115,8 @@ pub struct V2Layout {
     pub choice_every: usize,
     /// Samples the heading is averaged over.
     pub heading_samples: usize,
+    /// Samples of the ankles' separation the cadence is read from.
+    pub cadence_samples: usize,
     /// Per-sample step of the reliability fades (1 / (crossfade_s · rate)).
     pub fade_step: f64,
     /// Pairs used per body (the `k` nearest actions).
@@ -201,6 +206,7 @@ impl V2Layout {
             fft_len,
             bins: fft_len / 2 + 1,
             choice_every: ((CHOICE_EVERY_S * rate_hz).round() as usize).max(1),
+            cadence_samples: ((CADENCE_HISTORY_S * rate_hz).round() as usize).max(n),
             heading_samples: ((HEADING_SMOOTHING_S * rate_hz).round() as usize).clamp(1, n),
             fade_step: if crossfade_s > 0.0 {
                 1.0 / (crossfade_s * rate_hz)

@@ -14,7 +14,7 @@ use glam::{DQuat, DVec3};
 use ringbuf::traits::Consumer;
 
 /// Output samples over which a foot's hold blends out after its contact.
-const FOOT_BLEND_SAMPLES: usize = 3;
+const FOOT_BLEND_SAMPLES: usize = 6;
 
 impl V2Track {
     /// The body's output for the sample `o` before the newest into `out`, from the

@@ -126,6 +126,7 @@ pub struct V2Track {
     pub(super) floor: Vec<f64>,
     /// Per sample: the ankles' separation in the body frame (x, z), metres.
     pub(super) separation: Vec<[f64; 2]>,
+    pub(super) sep_head: usize,
     yaw: Vec<f64>,
     yaw_head: usize,
     yaw_sum: f64,
@@ -193,6 +194,7 @@ pub fn descriptor_bins(n: usize) -> usize {
 
 /// Length of the zero-padded transform the cadence is read from.
 pub fn cadence_fft_len(n: usize) -> usize {
+    // `n`: the samples of separation history.
     (n * 8).next_power_of_two().max(512)
 }
 
@@ -204,7 +206,7 @@ impl V2Track {
         let joints = lay.joints();
         let channels = lay.channel_count();
         let styled = lay.styled_segments.len();
-        let cad = cadence_fft_len(n);
+        let cad = cadence_fft_len(lay.cadence_samples);
         V2Track {
             samples: 0,
             head: 0,
@@ -213,7 +215,8 @@ impl V2Track {
             pelvis: vec![DVec3::ZERO; n],
             ankles: vec![[DVec3::ZERO; 2]; n],
             floor: vec![0.0; n],
-            separation: vec![[0.0; 2]; n],
+            separation: vec![[0.0; 2]; lay.cadence_samples],
+            sep_head: 0,
             yaw: vec![0.0; lay.heading_samples],
             yaw_head: 0,
             yaw_sum: 0.0,
@@ -382,7 +385,8 @@ impl V2Track {
         self.ankles[i] = a;
         self.floor[i] = a[0].y.min(a[1].y);
         let sep = turn * (a[0] - a[1]);
-        self.separation[i] = [sep.x, sep.z];
+        self.sep_head = (self.sep_head + 1) % self.separation.len();
+        self.separation[self.sep_head] = [sep.x, sep.z];
     }
 
     /// Fills every ring with the sample at ring index `i` (a body's first sample).
@@ -405,8 +409,9 @@ impl V2Track {
             self.pelvis[k] = self.pelvis[i];
             self.ankles[k] = self.ankles[i];
             self.floor[k] = self.floor[i];
-            self.separation[k] = self.separation[i];
         }
+        let first = self.separation[self.sep_head];
+        self.separation.fill(first);
         for w in &mut self.seg_weight {
             *w = 1.0;
         }
