@@ -4,8 +4,7 @@
 
 use super::math::{BoneMedian, nearest_rotation};
 use super::{
-    BONE_JUMP, BONE_JUMP_FRAMES, BONE_JUMP_MIN_SAMPLES, MAX_PAIRS_K, REREFERENCE_RAD, V2Channel,
-    V2Layout,
+    BONE_JUMP, BONE_JUMP_FRAMES, BONE_JUMP_MIN_SAMPLES, MAX_PAIRS_K, REREFERENCE_RAD, V2Layout,
 };
 use crate::skeleton::Joint;
 use crate::style::rotations::pose::{heading_of, log, orientations_into, pelvis_of};
@@ -137,6 +136,7 @@ pub struct V2Track {
     pub(super) mean: Vec<DQuat>,
     pub(super) reference: Vec<DQuat>,
     reref_next: usize,
+    reref_tick: usize,
     /// Per channel: the deviation ring and its lagged sums.
     pub(super) rings: Vec<Ring>,
     pub(super) lags: Vec<LagSums>,
@@ -187,6 +187,9 @@ pub struct V2Track {
     pub(super) cadence_spec: Vec<realfft::num_complex::Complex64>,
 }
 
+/// Samples between two checks of a segment's deviation reference (one segment a check).
+const REREFERENCE_EVERY: usize = 4;
+
 /// Bins of the live descriptor (a Hann window of `n` samples).
 pub fn descriptor_bins(n: usize) -> usize {
     n / 2 + 1
@@ -225,6 +228,7 @@ impl V2Track {
             mean: vec![DQuat::IDENTITY; segs],
             reference: vec![DQuat::IDENTITY; segs],
             reref_next: 0,
+            reref_tick: 0,
             rings: (0..channels).map(|_| Ring::new(n)).collect(),
             lags: vec![LagSums::default(); channels],
             lag_refresh: 0,
@@ -420,32 +424,30 @@ impl V2Track {
         self.since_fit = usize::MAX / 2;
     }
 
-    /// The value of channel `c` at ring index `i`, about the current references.
-    pub(super) fn channel_value(&self, lay: &V2Layout, c: usize, i: usize) -> f64 {
-        match lay.channels[c] {
-            V2Channel::Segment { segment, axis } => {
-                let l = self.local[i * lay.segments() + segment];
-                log(self.reference[segment].inverse() * l)[axis]
-            }
-            V2Channel::Height => self.pelvis[i].y,
-        }
-    }
-
     /// Pushes the newest sample's channels (on a start: fills the rings with it).
     fn push_channels(&mut self, lay: &V2Layout, i: usize, start: bool) {
         let n = lay.n;
-        for c in 0..lay.channel_count() {
-            let v = self.channel_value(lay, c, i);
+        let segs = lay.segments();
+        let push = |ring: &mut Ring, lag: &mut LagSums, v: f64| {
             if start {
-                self.rings[c].clear();
+                ring.clear();
                 for _ in 0..n {
-                    self.rings[c].push_overwrite(v);
+                    ring.push_overwrite(v);
                 }
-                self.lags[c] = LagSums::constant(v, n);
+                *lag = LagSums::constant(v, n);
             } else {
-                push_sample(&mut self.rings[c], &mut self.lags[c], v);
+                push_sample(ring, lag, v);
+            }
+        };
+        for (si, &s) in lay.styled_segments.iter().enumerate() {
+            let v = log(self.reference[s].inverse() * self.local[i * segs + s]);
+            for axis in 0..3 {
+                let c = si * 3 + axis;
+                push(&mut self.rings[c], &mut self.lags[c], v[axis]);
             }
         }
+        let h = lay.height_channel();
+        push(&mut self.rings[h], &mut self.lags[h], self.pelvis[i].y);
         if !start && !self.rings.is_empty() {
             // One channel's lagged sums recomputed exactly per sample, in turn.
             let c = self.lag_refresh % self.rings.len();
@@ -459,6 +461,11 @@ impl V2Track {
     /// moved more than [`REREFERENCE_RAD`] from their reference (one segment per sample,
     /// in turn), and recomputes its matrix sum exactly (no drift).
     fn rereference_one(&mut self, lay: &V2Layout) {
+        // Every REREFERENCE_EVERY samples (the means move slowly).
+        self.reref_tick = self.reref_tick.wrapping_add(1);
+        if self.reref_tick % REREFERENCE_EVERY != 0 {
+            return;
+        }
         let Some(&s) = lay
             .styled_segments
             .get(self.reref_next % lay.styled_segments.len().max(1))
