@@ -188,7 +188,7 @@ pub struct V2Track {
 }
 
 /// Samples between two checks of a segment's deviation reference (one segment a check).
-const REREFERENCE_EVERY: usize = 4;
+const REREFERENCE_EVERY: usize = 1;
 
 /// Bins of the live descriptor (a Hann window of `n` samples).
 pub fn descriptor_bins(n: usize) -> usize {
