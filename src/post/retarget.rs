@@ -585,6 +585,14 @@ impl Default for RigPose {
 }
 
 impl RigPose {
+    /// Rewrites every local rotation from the global ones (`parent⁻¹ · global`).
+    pub fn recompute_locals(&mut self) {
+        for j in RigJoint::all() {
+            let parent = j.parent().map_or(DQuat::IDENTITY, |p| self.global[p.0]);
+            self.local[j.0] = (parent.inverse() * self.global[j.0]).normalize();
+        }
+    }
+
     /// World positions of every joint by forward kinematics on `rest`, metres.
     pub fn positions(&self, rest: &RestPose) -> [DVec3; RIG_JOINT_COUNT] {
         let offsets = rest.offsets();
@@ -659,6 +667,109 @@ pub fn solve(positions: &KinectPositions, rest: &RestPose) -> RigPose {
     pose
 }
 
+/// The twist of `q` about the unit `axis` (radians, in (−π, π]) and the swing left
+/// (`q = swing · twist(axis, angle)`).
+pub fn swing_twist(q: DQuat, axis: DVec3) -> (DQuat, f64) {
+    let along = DVec3::new(q.x, q.y, q.z).dot(axis);
+    let mut angle = 2.0 * along.atan2(q.w);
+    if angle > std::f64::consts::PI {
+        angle -= std::f64::consts::TAU;
+    } else if angle <= -std::f64::consts::PI {
+        angle += std::f64::consts::TAU;
+    }
+    let twist = DQuat::from_axis_angle(axis, angle);
+    ((q * twist.inverse()).normalize(), angle)
+}
+
+/// Largest change per frame of the forearm-to-hand twist, radians (15°; the hand gets
+/// half of it): Kinect's thumb, which gives the twist, is its noisiest joint.
+pub const MAX_TWIST_STEP_RAD: f64 = 15.0 * std::f64::consts::PI / 180.0;
+
+/// Shares the forearm's twist between forearm and hand, as a skinned humanoid rig
+/// expects (its wrist cannot wring): the hand's twist about its own axis relative to
+/// the forearm, θ (from the thumb), is followed continuously from frame to frame (no wrap
+/// at ±180°, at most [`MAX_TWIST_STEP_RAD`] a frame, within ±180°), then the forearm turns
+/// by θ/2 about its own axis and the hand keeps θ/2: the hand's twist stays within ±90°.
+/// Bone directions are unchanged. One per body followed, fed its frames in order.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct TwistShare {
+    last: [Option<f64>; 2],
+}
+
+/// (forearm, hand) rig indices of the left and right arm.
+const FOREARM_HAND: [(usize, usize); 2] = [(18, 19), (26, 27)];
+
+impl TwistShare {
+    /// Forgets the previous frame (a new body).
+    pub fn reset(&mut self) {
+        self.last = [None; 2];
+    }
+
+    /// Rewrites the forearms' and hands' rotations of `pose` (and the locals below them).
+    pub fn apply(&mut self, pose: &mut RigPose, rest: &RestPose) {
+        use std::f64::consts::{PI, TAU};
+        for (side, &(fore, hand)) in FOREARM_HAND.iter().enumerate() {
+            if !pose.driven[hand] || !pose.driven[fore] {
+                continue;
+            }
+            let axis = rest.directions[hand];
+            let fore_axis = rest.directions[fore];
+            let (swing, raw) = swing_twist(pose.local[hand], axis);
+            let theta = match self.last[side] {
+                Some(prev) => {
+                    let unwrapped = raw + TAU * ((prev - raw) / TAU).round();
+                    let step = (unwrapped - prev).clamp(-MAX_TWIST_STEP_RAD, MAX_TWIST_STEP_RAD);
+                    (prev + step).clamp(-PI, PI)
+                }
+                None => raw,
+            };
+            self.last[side] = Some(theta);
+            let f = pose.global[fore];
+            pose.global[fore] = (f * DQuat::from_axis_angle(fore_axis, 0.5 * theta)).normalize();
+            pose.global[hand] = (f * swing * DQuat::from_axis_angle(axis, theta)).normalize();
+        }
+        pose.recompute_locals();
+    }
+}
+
+/// Leg joints of the rig (thighs, shins, feet, toes), left then right.
+pub const LEG_JOINTS: [usize; 8] = [2, 3, 4, 5, 7, 8, 9, 10];
+
+/// True when at least 3 of the 4 knees and ankles are tracked (not inferred) this frame.
+pub fn legs_tracked(positions: &KinectPositions) -> bool {
+    [K::KneeLeft, K::KneeRight, K::AnkleLeft, K::AnkleRight]
+        .iter()
+        .filter(|&&k| positions.tracked(k))
+        .count()
+        >= 3
+}
+
+/// Frames the legs must be tracked in a row before a held rest pose lets go of them
+/// (0.5 s of Kinect v2).
+pub const LEGS_TRACKED_FRAMES: u32 = 15;
+
+/// Puts the legs of `pose` in their rest pose below the pelvis: straight down, turned
+/// with the pelvis' heading (its yaw alone, so that a performer leaning forward does not
+/// swing the legs back).
+pub fn hold_legs(pose: &mut RigPose) {
+    let right = pose.global[0] * DVec3::X;
+    let yaw = if right.x.abs() + right.z.abs() > 1e-9 {
+        // The heading that takes +X (the hip line at rest) onto the hip line's horizontal part.
+        DQuat::from_rotation_y((-right.z).atan2(right.x))
+    } else {
+        DQuat::IDENTITY
+    };
+    for j in LEG_JOINTS {
+        pose.global[j] = yaw;
+    }
+    pose.recompute_locals();
+}
+
+/// Height of the pelvis above the soles in the rest pose (legs straight), metres.
+pub fn rest_hip_height(rest: &RestPose) -> f64 {
+    -rest.positions().iter().map(|q| q.y).fold(0.0, f64::min)
+}
+
 /// Collects bone lengths, measured rest directions and the floor over frames, and gives
 /// their medians ([`RestEstimator::estimate`]).
 #[derive(Debug, Clone)]
@@ -691,6 +802,20 @@ impl RestEstimator {
             frames: 0,
             scratch: Vec::with_capacity(pre),
         }
+    }
+
+    /// Forgets every sample (keeping the buffers: no allocation).
+    pub fn clear(&mut self) {
+        for v in self.lengths.iter_mut().chain(self.lengths_any.iter_mut()) {
+            v.clear();
+        }
+        for d in self.directions.iter_mut() {
+            for v in d.iter_mut() {
+                v.clear();
+            }
+        }
+        self.floor.clear();
+        self.frames = 0;
     }
 
     /// Frames taken so far.
@@ -806,10 +931,13 @@ pub fn rest_of_clip(clip: &crate::skeleton::Clip) -> RestPose {
 #[derive(Debug, Clone)]
 pub struct BodyRetargeter {
     estimator: RestEstimator,
-    calibration_frames: usize,
     rest: RestPose,
     body_id: Option<u32>,
     pose: RigPose,
+    twist: TwistShare,
+    /// Whether the legs are followed (tracked), with the run of frames so far.
+    legs: Option<bool>,
+    legs_run: u32,
 }
 
 impl BodyRetargeter {
@@ -818,10 +946,12 @@ impl BodyRetargeter {
     pub fn new(calibration_frames: usize) -> BodyRetargeter {
         BodyRetargeter {
             estimator: RestEstimator::new(calibration_frames),
-            calibration_frames: calibration_frames.max(1),
             rest: RestPose::default(),
             body_id: None,
             pose: RigPose::default(),
+            twist: TwistShare::default(),
+            legs: None,
+            legs_run: 0,
         }
     }
 
@@ -829,7 +959,9 @@ impl BodyRetargeter {
     pub fn update(&mut self, skeleton: &Skeleton, body: &Body) -> &RigPose {
         if self.body_id != Some(body.id) {
             self.body_id = Some(body.id);
-            self.estimator = RestEstimator::new(self.calibration_frames);
+            self.estimator.clear();
+            self.twist.reset();
+            self.legs = None;
         }
         let positions = KinectPositions::of(skeleton, body);
         if !self.estimator.is_full() {
@@ -837,7 +969,27 @@ impl BodyRetargeter {
             self.rest = self.estimator.estimate();
         }
         self.pose = solve(&positions, &self.rest);
+        self.twist.apply(&mut self.pose, &self.rest);
+        self.follow_legs(legs_tracked(&positions));
         &self.pose
+    }
+
+    /// Legs inferred this frame are not followed from that frame on; tracked again, they
+    /// are followed after [`LEGS_TRACKED_FRAMES`] tracked frames in a row.
+    fn follow_legs(&mut self, tracked: bool) {
+        self.legs_run = if tracked { self.legs_run + 1 } else { 0 };
+        self.legs = Some(match self.legs {
+            None => tracked,
+            Some(_) if !tracked => false,
+            Some(was) => was || self.legs_run >= LEGS_TRACKED_FRAMES,
+        });
+    }
+
+    /// True while the legs are tracked well enough to follow (see
+    /// [`BodyRetargeter::update`]); false while they are inferred (a seated or
+    /// upper-body performer, legs out of view).
+    pub fn legs_followed(&self) -> bool {
+        self.legs.unwrap_or(true)
     }
 
     /// The rest pose in use.
