@@ -1,9 +1,12 @@
 //! BVH out: a BVH written from a real Kinect v2 recording re-reads through moodcast's own
 //! BVH reader and an independent one (PyPI `bvhio`) to joint positions within 1 cm of
-//! the input (interpolated at the written frame times); `convert IN x.bvh` writes it.
+//! the input (interpolated at the written frame times, the half turn that makes the
+//! performer face +Z undone); `convert IN x.bvh` writes it.
 
 use glam::DVec3;
-use moodcast::formats::bvh_write::{BvhUnit, BvhWriteOptions, RotationOrder, write_file};
+use moodcast::formats::bvh_write::{
+    BvhUnit, BvhWriteOptions, BvhWriteReport, RotationOrder, write_file,
+};
 use moodcast::formats::{ReadOptions, read_clip};
 use moodcast::skeleton::{Clip, KinectJoint, TrackingState};
 use std::path::{Path, PathBuf};
@@ -34,9 +37,25 @@ fn input_at(clip: &Clip, k: KinectJoint, t_us: i64) -> Option<DVec3> {
     Some(a.position.lerp(b.position, w))
 }
 
-/// Errors (m) between every Kinect joint of `back` (a re-read BVH, floor added back) and
+/// A position read from a written BVH in the input's world: the half turn undone (the
+/// writer turns a performer facing the sensor to face +Z), the floor added back.
+fn unturn(p: DVec3, report: &BvhWriteReport) -> DVec3 {
+    let p = if report.turned {
+        DVec3::new(-p.x, p.y, -p.z)
+    } else {
+        p
+    };
+    p + DVec3::new(0.0, report.floor_offset_m, 0.0)
+}
+
+/// Errors (m) between every Kinect joint of `back` (a re-read BVH, see [`unturn`]) and
 /// the input at the same times: (max, median, count).
-fn errors(input: &Clip, back: &Clip, floor: f64, time_offset_us: i64) -> (f64, f64, usize) {
+fn errors(
+    input: &Clip,
+    back: &Clip,
+    report: &BvhWriteReport,
+    time_offset_us: i64,
+) -> (f64, f64, usize) {
     let mut e = Vec::new();
     for f in &back.frames {
         let t = f.time_us + time_offset_us;
@@ -48,7 +67,7 @@ fn errors(input: &Clip, back: &Clip, floor: f64, time_offset_us: i64) -> (f64, f
             let Some(want) = input_at(input, k, t) else {
                 continue;
             };
-            let got = body.joints[j].position + DVec3::new(0.0, floor, 0.0);
+            let got = unturn(body.joints[j].position, report);
             e.push((got - want).length());
         }
     }
@@ -100,7 +119,8 @@ fn a_bvh_from_kinect_rereads_through_moodcasts_reader_within_1_cm() {
             "the cmu map is detected"
         );
         let t0 = input.frames[0].time_us - back.frames[0].time_us;
-        let (max, median, n) = errors(&input, &back, report.floor_offset_m, t0);
+        assert!(report.turned, "a Kinect recording faces the sensor (-Z)");
+        let (max, median, n) = errors(&input, &back, &report, t0);
         eprintln!(
             "{name}: {n} joint positions, error max {:.2} mm, median {:.2} mm",
             max * 1e3,
@@ -209,12 +229,14 @@ fn an_independent_reader_bvhio_reads_the_same_positions() {
                         continue;
                     };
                     let p = &theirs[&ours.skeleton.joints()[j].name];
-                    let got = DVec3::new(
-                        p[0].as_f64().unwrap(),
-                        p[1].as_f64().unwrap(),
-                        p[2].as_f64().unwrap(),
-                    ) * 0.01
-                        + DVec3::new(0.0, report.floor_offset_m, 0.0);
+                    let got = unturn(
+                        DVec3::new(
+                            p[0].as_f64().unwrap(),
+                            p[1].as_f64().unwrap(),
+                            p[2].as_f64().unwrap(),
+                        ) * 0.01,
+                        &report,
+                    );
                     worst = worst.max((got - want).length());
                 }
             }

@@ -6,8 +6,13 @@
 //!   recognises it by those and maps it back through `config/joint_maps/moodcast-bvh.toml`,
 //!   in centimetres), an End Site after every leaf;
 //! - `OFFSET`s from the performer's measured bone lengths (medians over the clip) laid
-//!   out in a T-pose, Y up, facing −Z (Blender's importer, forward −Z / up Y, turns that
-//!   into a character facing its front view);
+//!   out in a T-pose, Y up, facing +Z, as BVH files usually are: Blender's importer
+//!   (forward −Z, up Y) turns that into a character facing its front view (−Y). A
+//!   performer facing −Z (a Kinect recording: facing the sensor) is turned by 180° about
+//!   the vertical so that the motion faces +Z too ([`BvhWriteReport::turned`]);
+//! - no bone of zero length (Blender warns about those): the neck base (`Neck`) sits
+//!   halfway up the neck, and `Spine1`, where the neck and both clavicles start, turns
+//!   with the neck;
 //! - every joint with `Xposition Yposition Zposition` and three rotation channels,
 //!   `Zrotation Xrotation Yrotation` (default) or `Xrotation Yrotation Zrotation`, in
 //!   degrees, the local rotations from the T-pose;
@@ -16,7 +21,10 @@
 //! - the floor (the median lowest foot) at y = 0 unless `floor = false`;
 //! - frames resampled onto a uniform grid at the clip's nominal rate (BVH has one
 //!   `Frame Time`; Kinect recordings drop frames), positions interpolated linearly
-//!   between the recorded frames before solving.
+//!   between the recorded frames before solving; a clip already on the grid keeps
+//!   every frame, the last one included;
+//! - `Frame Time` with 10 decimals (`0.0333333333`): Blender's importer, with "Update
+//!   Scene FPS" ticked, sets 30 fps from it (from `0.033333` it set 30.0003).
 //!
 //! A joint's position channels carry its exact local translation that frame (readers,
 //! Blender's, bvhio's and moodcast's included, take a joint's position channels in
@@ -117,6 +125,10 @@ pub struct BvhWriteReport {
     pub frames_without_body: usize,
     /// The rest pose the file's offsets come from.
     pub rest: RestPose,
+    /// True when the motion was turned 180° about the vertical so that the performer
+    /// faces +Z (a Kinect recording, whose performer faces the sensor, −Z): positions
+    /// in the file are `(−x, y − floor, −z)` of the input's.
+    pub turned: bool,
 }
 
 /// Writes `clip` as BVH to `path` (created or truncated).
@@ -196,6 +208,68 @@ fn push_vec(out: &mut String, v: DVec3) {
     out.push_str(&format!("{:.6} {:.6} {:.6}", v.x, v.y, v.z));
 }
 
+/// Whether the performer of body `id` mostly faces −Z (a sensor's camera space): the
+/// median over the frames of the z of the facing direction (up × the hip line, or the
+/// shoulder line without hips) is below −0.3.
+fn faces_negative_z(clip: &Clip, id: u32) -> bool {
+    use crate::skeleton::KinectJoint as K;
+    let mut z: Vec<f64> = clip
+        .frames
+        .iter()
+        .filter_map(|f| {
+            let p = KinectPositions::of(&clip.skeleton, f.body(id)?);
+            let right = match (p.get(K::HipLeft), p.get(K::HipRight)) {
+                (Some(l), Some(r)) => r - l,
+                _ => p.get(K::ShoulderRight)? - p.get(K::ShoulderLeft)?,
+            };
+            DVec3::Y.cross(right).try_normalize().map(|d| d.z)
+        })
+        .collect();
+    if z.is_empty() {
+        return false;
+    }
+    let mid = z.len() / 2;
+    *z.select_nth_unstable_by(mid, f64::total_cmp).1 < -0.3
+}
+
+/// A rate within 0.01 % of a whole number of frames per second is that number (a BVH
+/// read with `Frame Time: 0.0333333` is 30 fps, not 30.00003).
+fn whole_rate(rate_hz: f64) -> f64 {
+    let whole = rate_hz.round();
+    if whole >= 1.0 && ((rate_hz - whole) / whole).abs() < 1e-4 {
+        whole
+    } else {
+        rate_hz
+    }
+}
+
+/// 180° about Y: `(x, y, z) -> (−x, y, −z)`.
+const HALF_TURN: DQuat = DQuat::from_xyzw(0.0, 1.0, 0.0, 0.0);
+
+/// The rig's rotations as written: the forearm twist shared with the hand
+/// ([`retarget::TwistShare`]), and Spine1 (a joint of no length of its own, whose
+/// children the neck base and the clavicles all start where it is) aimed along the
+/// neck, so that the neck joint can sit halfway up the neck and no bone has zero length.
+fn bvh_pose(pose: &mut retarget::RigPose, rest: &RestPose, twist: &mut retarget::TwistShare) {
+    twist.apply(pose, rest);
+    let (spine1, neck) = (RigJoint::from_name("Spine1"), RigJoint::from_name("Neck"));
+    if let (Some(s), Some(n)) = (spine1, neck) {
+        pose.global[s.0] = pose.global[n.0];
+        pose.recompute_locals();
+    }
+}
+
+/// The hierarchy's offsets: the rest pose's, the neck base ("Neck") halfway up the neck.
+fn bvh_offsets(rest: &RestPose) -> [DVec3; RIG_JOINT_COUNT] {
+    let mut offsets = rest.offsets();
+    if let (Some(n), Some(n1)) = (RigJoint::from_name("Neck"), RigJoint::from_name("Neck1")) {
+        let half = rest.directions[n.0] * rest.lengths[n.0] * 0.5;
+        offsets[n.0] = half;
+        offsets[n1.0] = half;
+    }
+    offsets
+}
+
 /// The whole BVH text of `clip`, appended to `out`.
 pub fn render(
     clip: &Clip,
@@ -217,7 +291,7 @@ pub fn render(
             clip.skeleton.name()
         ));
     }
-    let rate = clip.effective_rate_hz();
+    let rate = whole_rate(clip.effective_rate_hz());
     // Rest pose from every frame with the body.
     let mut est = RestEstimator::new(clip.frames.len().max(1));
     for f in &clip.frames {
@@ -239,11 +313,14 @@ pub fn render(
         _ => return Err("the clip has no frames".into()),
     };
     let step_us = 1e6 / rate;
-    let count = ((t1 - t0) as f64 / step_us + 1e-6).floor() as usize + 1;
+    // Frame times are whole microseconds: a last frame at 134 × 33 333.33 µs, rounded
+    // down, is still frame 134 (a tolerance of a thousandth of a frame).
+    let count = ((t1 - t0) as f64 / step_us + 1e-3).floor() as usize + 1;
     let mut cursor = 0;
     let mut frames_without_body = 0;
     let mut poses = Vec::with_capacity(count);
     let mut last: Option<(retarget::RigPose, [DVec3; RIG_JOINT_COUNT])> = None;
+    let mut twist = retarget::TwistShare::default();
     for k in 0..count {
         let t = t0 + (k as f64 * step_us).round() as i64;
         let (body, near) = sample(clip, id, t, &mut cursor);
@@ -253,7 +330,8 @@ pub fn render(
         let entry = match body {
             Some(b) => {
                 let positions = KinectPositions::of(&clip.skeleton, &b);
-                let pose = retarget::solve(&positions, &rest);
+                let mut pose = retarget::solve(&positions, &rest);
+                bvh_pose(&mut pose, &rest, &mut twist);
                 let world = joint_world_positions(&positions, &pose, &rest);
                 (pose, world)
             }
@@ -266,13 +344,19 @@ pub fn render(
         poses.push(entry);
     }
 
-    // HIERARCHY
-    let offsets = rest.offsets();
+    // HIERARCHY, in a T-pose facing +Z (BVH's and Blender's importer's convention: the
+    // rig's rest faces −Z, so it is turned by a half turn Q); the motion turned by R
+    // (a half turn too when the performer faces −Z): locals become Q·l·Q⁻¹, positions
+    // in a parent's frame Q·t, the root's position R·p, the root's rotation R·g·Q⁻¹.
+    let turned = faces_negative_z(clip, id);
+    let motion_turn = if turned { HALF_TURN } else { DQuat::IDENTITY };
+    let offsets = bvh_offsets(&rest).map(|o| HALF_TURN * o);
     out.push_str("HIERARCHY\n");
     write_joint(out, RigJoint(0), 0, &offsets, &rest, options, unit);
-    // MOTION
+    // MOTION: the frame time with enough digits that 1 / it rounds back to the rate
+    // (0.033333 would be 30.0003 fps).
     out.push_str(&format!(
-        "MOTION\nFrames: {}\nFrame Time: {:.6}\n",
+        "MOTION\nFrames: {}\nFrame Time: {:.10}\n",
         poses.len(),
         1.0 / rate
     ));
@@ -281,7 +365,11 @@ pub fn render(
     for (pose, world) in &poses {
         let mut angles = [[0.0; 3]; RIG_JOINT_COUNT];
         for j in RigJoint::all() {
-            let mut a = options.order.angles_deg(pose.local[j.0]);
+            let local = match j.parent() {
+                None => motion_turn * pose.local[j.0] * HALF_TURN.inverse(),
+                Some(_) => HALF_TURN * pose.local[j.0] * HALF_TURN.inverse(),
+            };
+            let mut a = options.order.angles_deg(local.normalize());
             if let Some(prev) = &previous {
                 for (x, p) in a.iter_mut().zip(prev[j.0]) {
                     *x += 360.0 * ((p - *x) / 360.0).round();
@@ -292,10 +380,10 @@ pub fn render(
         let mut line = String::with_capacity(RIG_JOINT_COUNT * 40);
         for j in RigJoint::all() {
             let translation = match j.parent() {
-                None => Some((pose.root - lift) * unit),
-                Some(p) if !options.rigid => {
-                    Some(pose.global[p.0].inverse() * (world[j.0] - world[p.0]) * unit)
-                }
+                None => Some(motion_turn * (pose.root - lift) * unit),
+                Some(p) if !options.rigid => Some(
+                    HALF_TURN * (pose.global[p.0].inverse() * (world[j.0] - world[p.0])) * unit,
+                ),
                 Some(_) => None,
             };
             if let Some(t) = translation {
@@ -316,6 +404,7 @@ pub fn render(
         floor_offset_m: floor,
         frames_without_body,
         rest,
+        turned,
     })
 }
 
@@ -336,6 +425,10 @@ fn joint_world_positions(
             (None, Some(parent)) => out[parent.0] + (rigid[j.0] - rigid[parent.0]),
             (None, None) => pose.root,
         };
+    }
+    // The neck base sits halfway up the neck (see `bvh_offsets`).
+    if let (Some(n), Some(n1)) = (RigJoint::from_name("Neck"), RigJoint::from_name("Neck1")) {
+        out[n.0] = out[n.0].lerp(out[n1.0], 0.5);
     }
     out
 }
@@ -387,7 +480,7 @@ fn write_joint(
     let children: Vec<RigJoint> = RigJoint::all().filter(|c| c.parent() == Some(j)).collect();
     if children.is_empty() {
         out.push_str(&format!("{pad}  End Site\n{pad}  {{\n{pad}    OFFSET "));
-        push_vec(out, end_site(j, rest) * unit);
+        push_vec(out, HALF_TURN * end_site(j, rest) * unit);
         out.push_str(&format!("\n{pad}  }}\n"));
     }
     for c in children {
