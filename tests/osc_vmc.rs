@@ -13,12 +13,14 @@ use osc_support::{Msg, Val, decode_rosc};
 use std::collections::HashMap;
 use std::path::Path;
 
-/// The Kinect joint at the origin of each VMC bone.
+/// The Kinect joint at (or, for Spine and UpperChest, the start of the Kinect segment
+/// that holds) the origin of each VMC bone: Spine sits a third of the way from SpineBase
+/// to SpineMid, UpperChest halfway from SpineMid to SpineShoulder.
 fn kinect_at(bone: &str) -> K {
     match bone {
-        "Hips" => K::SpineBase,
-        "Spine" => K::SpineMid,
-        "Chest" | "UpperChest" | "Neck" | "LeftShoulder" | "RightShoulder" => K::SpineShoulder,
+        "Hips" | "Spine" => K::SpineBase,
+        "Chest" | "UpperChest" => K::SpineMid,
+        "Neck" | "LeftShoulder" | "RightShoulder" => K::SpineShoulder,
         "Head" => K::Neck,
         "LeftUpperArm" => K::ShoulderLeft,
         "LeftLowerArm" => K::ElbowLeft,

@@ -11,7 +11,7 @@
 //! | `/VMC/Ext/T` | `f time` | seconds since the session start |
 //! | `/VMC/Ext/Root/Pos` | `s "root", f px py pz, f qx qy qz qw` | the avatar root: the performer's floor position relative to where the body was first seen (`root_motion`), no rotation |
 //! | `/VMC/Ext/Bone/Pos` | `s bone, f px py pz, f qx qy qz qw` | for each of the 22 Unity HumanBodyBones below: local position (the performer's rest offset from the parent bone; Hips: height above the floor) and local rotation relative to the T-pose |
-//! | `/VMC/Ext/Blend/Val` | `s name, f value` | `Joy`, `Angry`, `Sorrow`: the one matching the emotion (happy, angry, sad) at the current intensity (clamped to 0..1), the others 0 |
+//! | `/VMC/Ext/Blend/Val` | `s name, f value` | `Joy`, `Angry`, `Sorrow`: the one matching the emotion (happy, angry, sad) at the current intensity (clamped to 0..1); through a change of emotion both cross-fade with the style, otherwise the others are 0 |
 //! | `/VMC/Ext/Blend/Apply` | | apply the blendshapes |
 //!
 //! Bones: Hips, Spine, Chest, UpperChest, Neck, Head, Left/RightShoulder,
@@ -22,6 +22,19 @@
 //! apply to. Space: Unity's, left-handed, Y up, metres: `(x, y, −z)` from moodcast's
 //! world, quaternions `(−x, −y, z, w)`; a performer facing the sensor faces +Z.
 //!
+//! Positions (local, metres × `scale`, the performer's rest offsets, see [`PLACES`]):
+//! receivers that set every bone's local position (EVMC4U's default
+//! `BonePositionSynchronize`, Blender's VMC4B) get a humanoid chain of the performer's
+//! proportions, every bone where the performer's is. Receivers that apply rotations
+//! only (VSeeFace, and EVMC4U with `BonePositionSynchronize` off) keep their avatar's
+//! own proportions: each rotation turns its bone from the T-pose, so the bone directions
+//! are the performer's on any avatar. The forearm's twist is shared between LowerArm
+//! and Hand ([`crate::post::retarget::TwistShare`]: the hand's twist stays within ±90°).
+//!
+//! Legs (`legs`, [`Legs`]): by default they follow the performer while Kinect tracks
+//! them and are held in the rest pose (the Hips at standing height) while it only
+//! infers them, as for a seated or upper-body performer.
+//!
 //! While a body is new, its rest pose (bone lengths, neutral girdle and foot directions,
 //! floor) is measured over its first [`CALIBRATION_FRAMES`] frames and refined every
 //! frame; after that it is frozen. With no body in view only `OK`, `T` and the
@@ -29,7 +42,9 @@
 
 use super::osc::{Arg, Message, Packets};
 use super::{Coordinates, FrameView, SchemaEncoder};
-use crate::post::retarget::{BodyRetargeter, RIG_JOINT_COUNT, RestPose, RigJoint};
+use crate::post::retarget::{
+    BodyRetargeter, RIG_JOINT_COUNT, RestPose, RigJoint, hold_legs, rest_hip_height,
+};
 use crate::settings::KeyError;
 use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
@@ -49,6 +64,8 @@ pub struct VmcOptions {
     pub scale: f64,
     /// Send the emotion as `Joy` / `Angry` / `Sorrow` face blendshapes.
     pub blendshapes: bool,
+    /// `auto` (default), `follow`, `rest` or `omit`: see [`Legs`].
+    pub legs: String,
 }
 
 impl Default for VmcOptions {
@@ -57,23 +74,25 @@ impl Default for VmcOptions {
             root_motion: true,
             scale: 1.0,
             blendshapes: true,
+            legs: "auto".into(),
         }
     }
 }
 
 impl VmcOptions {
     pub(crate) fn validate(&self, prefix: &str) -> Result<(), KeyError> {
-        super::validate_scale(prefix, self.scale)
+        super::validate_scale(prefix, self.scale)?;
+        Legs::validate(prefix, &self.legs).map(drop)
     }
 }
 
-/// The Unity HumanBodyBones sent, each with the rig joint whose rotation it takes and
-/// its Unity parent (index into this table).
+/// The Unity HumanBodyBones sent, each with the rig joint whose global rotation it
+/// takes and its Unity parent (index into this table). Where it sits is [`PLACES`].
 pub const BONES: [(&str, &str, Option<usize>); 22] = [
     ("Hips", "Hips", None),
-    ("Spine", "Spine", Some(0)),
-    ("Chest", "Spine1", Some(1)),
-    ("UpperChest", "Spine1", Some(2)),
+    ("Spine", "Hips", Some(0)),
+    ("Chest", "Spine", Some(1)),
+    ("UpperChest", "Spine", Some(2)),
     ("Neck", "Neck", Some(3)),
     ("Head", "Neck1", Some(4)),
     ("LeftShoulder", "LeftShoulder", Some(3)),
@@ -93,6 +112,81 @@ pub const BONES: [(&str, &str, Option<usize>); 22] = [
     ("RightFoot", "RightFoot", Some(19)),
     ("RightToes", "RightToeBase", Some(20)),
 ];
+
+/// Where each of the [`BONES`] sits: at a rig joint, plus this fraction of that joint's
+/// segment. The Kinect spine (SpineBase → SpineMid → SpineShoulder → Neck) is shared out
+/// over Unity's Hips, Spine, Chest, UpperChest and Neck: Spine a third of the way from
+/// the pelvis to SpineMid, Chest at SpineMid, UpperChest halfway to SpineShoulder, Neck
+/// and both shoulders at SpineShoulder, Head at Kinect's Neck (the base of the skull).
+/// Each bone lies on the segment its parent's rotation aims, so a receiver that sets
+/// local positions too (EVMC4U, VMC4B) puts every bone where the performer's is: no
+/// zero-length spine, chest, neck or shoulder.
+pub const PLACES: [(&str, f64); 22] = [
+    ("Hips", 0.0),
+    ("Hips", 1.0 / 3.0),
+    ("Spine", 0.0),
+    ("Spine", 0.5),
+    ("Spine1", 0.0),
+    ("Neck1", 0.0),
+    ("LeftShoulder", 0.0),
+    ("LeftArm", 0.0),
+    ("LeftForeArm", 0.0),
+    ("LeftHand", 0.0),
+    ("RightShoulder", 0.0),
+    ("RightArm", 0.0),
+    ("RightForeArm", 0.0),
+    ("RightHand", 0.0),
+    ("LeftUpLeg", 0.0),
+    ("LeftLeg", 0.0),
+    ("LeftFoot", 0.0),
+    ("LeftToeBase", 0.0),
+    ("RightUpLeg", 0.0),
+    ("RightLeg", 0.0),
+    ("RightFoot", 0.0),
+    ("RightToeBase", 0.0),
+];
+
+/// Index of the first leg bone in [`BONES`] (the legs are the last 8).
+pub const FIRST_LEG_BONE: usize = 14;
+
+/// What the legs do (`legs` of `[sink.vmc]` and `[sink.vrchat]`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Legs {
+    /// Follow the performer while the legs are tracked; while the sensor only infers them
+    /// (a seated or upper-body performer), VMC holds them in the rest pose and VRChat
+    /// leaves their trackers out.
+    Auto,
+    /// Always follow the performer, inferred or not.
+    Follow,
+    /// Always the rest pose (straight, under the pelvis).
+    Rest,
+    /// Never send them (the receiver keeps its own).
+    Omit,
+}
+
+impl Legs {
+    /// The mode named `auto`, `follow`, `rest` or `omit`.
+    pub fn from_name(name: &str) -> Option<Legs> {
+        Some(match name {
+            "auto" => Legs::Auto,
+            "follow" => Legs::Follow,
+            "rest" => Legs::Rest,
+            "omit" => Legs::Omit,
+            _ => return None,
+        })
+    }
+
+    /// Checks `{prefix}.legs`.
+    pub(crate) fn validate(prefix: &str, name: &str) -> Result<Legs, KeyError> {
+        Legs::from_name(name).ok_or_else(|| {
+            KeyError::new(
+                format!("{prefix}.legs"),
+                format!("{name:?}"),
+                "auto, follow, rest or omit",
+            )
+        })
+    }
+}
 
 /// The face blendshape for an emotion name (VRM 0.x presets), if any.
 pub fn blendshape_of(emotion: &str) -> Option<&'static str> {
@@ -135,6 +229,17 @@ fn rig_index() -> &'static [usize; 22] {
     })
 }
 
+/// Rest positions of the [`BONES`] (metres, moodcast's world axes, pelvis at the origin).
+pub fn rest_places(rest: &RestPose) -> [DVec3; 22] {
+    let joints = rest.positions();
+    let mut out = [DVec3::ZERO; 22];
+    for (slot, (at, along)) in out.iter_mut().zip(PLACES.iter()) {
+        let j = RigJoint::from_name(at).map_or(0, |j| j.0);
+        *slot = joints[j] + rest.directions[j] * rest.lengths[j] * along;
+    }
+    out
+}
+
 /// Unity-space local bone transforms from rig global rotations and a rest pose. The
 /// Hips position is `hips_position` (already in Unity axes).
 pub fn bones_of(
@@ -143,7 +248,7 @@ pub fn bones_of(
     hips_position: DVec3,
 ) -> VmcBones {
     let rig = rig_index();
-    let rest_positions = rest.positions();
+    let places = rest_places(rest);
     let unity = Coordinates::Unity;
     let mut out = VmcBones {
         positions: [DVec3::ZERO; 22],
@@ -159,11 +264,82 @@ pub fn bones_of(
             Some(p) => {
                 let pg = unity.apply_rotation(global[rig[*p]]);
                 out.rotations[b] = (pg.inverse() * g).normalize();
-                out.positions[b] = unity.apply(rest_positions[rig[b]] - rest_positions[rig[*p]]);
+                out.positions[b] = unity.apply(places[b] - places[*p]);
             }
         }
     }
     out
+}
+
+/// The face's blendshapes through style changes. A frame names only its strongest style
+/// (the stage's tag): through a cross-fade from A to B the tag is A, fading, until B is
+/// the stronger, then B, rising. Sent as tagged, A would drop to 0 and B jump from 0 in
+/// one frame; instead A keeps fading at the rate it was fading (the stage's cross-fades
+/// are linear, so this is A's own coefficient) and B rises from 0 at twice that rate,
+/// which meets its tagged value at the end of the fade: both blendshapes fade, neither
+/// steps by more than two fade steps a frame. (B is not known before it is the
+/// stronger, so during the first half of the fade only A moves.) After a change
+/// without a fade (A steady until the switch) both change at once.
+#[derive(Debug, Clone, Copy, Default)]
+struct FaceFade {
+    values: [f32; 3],
+    /// Change per second of each blendshape over its last frames as the tagged style.
+    rates: [f32; 3],
+    /// The tagged blendshape while it rises to its tagged value, and its rate per second.
+    rising: Option<(usize, f32)>,
+    active: Option<usize>,
+    last_s: Option<f64>,
+}
+
+impl FaceFade {
+    /// The blendshape values at `time_s` for the frame's strongest blendshape `active`
+    /// at `value`.
+    fn update(&mut self, active: Option<usize>, value: f32, time_s: f64) -> [f32; 3] {
+        let dt = self.last_s.map_or(0.0, |t| (time_s - t).max(0.0)) as f32;
+        self.last_s = Some(time_s);
+        if self.active != active {
+            let fading = self.active.map_or(0.0, |old| self.rates[old].min(0.0));
+            if let Some(old) = self.active
+                && fading == 0.0
+            {
+                self.values[old] = 0.0; // it was steady: the style changed at once
+            }
+            self.rising = match active {
+                Some(new) if fading < 0.0 => Some((new, -2.0 * fading)),
+                _ => None,
+            };
+            if let Some(new) = active {
+                self.rates[new] = 0.0;
+            }
+            self.active = active;
+        } else if let Some(a) = active
+            && dt > 0.0
+            && self.rising.is_none()
+        {
+            self.rates[a] = (value - self.values[a]) / dt;
+        }
+        for i in 0..3 {
+            if Some(i) == active {
+                self.values[i] = match self.rising {
+                    Some((r, rate)) if r == i && self.values[i] + rate * dt < value => {
+                        self.values[i] + rate * dt
+                    }
+                    _ => {
+                        self.rising = None;
+                        value
+                    }
+                };
+            } else if self.values[i] > 0.0 {
+                let rate = self.rates[i].min(0.0);
+                self.values[i] = if rate == 0.0 {
+                    0.0
+                } else {
+                    (self.values[i] + rate * dt).max(0.0)
+                };
+            }
+        }
+        self.values
+    }
 }
 
 /// Encoder of the VMC schema (one body).
@@ -177,6 +353,8 @@ pub struct VmcEncoder {
     apply: Message,
     retarget: BodyRetargeter,
     origin: Option<(u32, DVec3)>,
+    legs: Legs,
+    face: FaceFade,
 }
 
 impl VmcEncoder {
@@ -203,6 +381,8 @@ impl VmcEncoder {
             apply: msg("/VMC/Ext/Blend/Apply", &[]),
             retarget: BodyRetargeter::new(CALIBRATION_FRAMES),
             origin: None,
+            legs: Legs::from_name(&options.legs).unwrap_or(Legs::Auto),
+            face: FaceFade::default(),
         }
     }
 
@@ -221,56 +401,81 @@ fn set_pose(msg: &mut Message, p: DVec3, q: DQuat) {
     );
 }
 
+impl VmcEncoder {
+    /// The bones of the first selected body onto `out` (root, then every bone).
+    fn encode_body(&mut self, view: &FrameView<'_>, b: usize, out: &mut Packets) {
+        let body = &view.frame.bodies[b];
+        let mut pose = *self.retarget.update(view.skeleton, body);
+        let held = match self.legs {
+            Legs::Auto => !self.retarget.legs_followed(),
+            Legs::Rest => true,
+            Legs::Follow | Legs::Omit => false,
+        };
+        if held {
+            hold_legs(&mut pose);
+        }
+        let rest = self.retarget.rest();
+        let scale = self.options.scale;
+        let origin = match self.origin {
+            Some((id, o)) if id == body.id => o,
+            _ => {
+                self.origin = Some((body.id, pose.root));
+                pose.root
+            }
+        };
+        let hips_height = match rest.floor_y {
+            // Legs held (or never seen on the floor): the pelvis at its standing height.
+            Some(floor) if !held => pose.root.y - floor,
+            _ => rest_hip_height(rest),
+        };
+        let root = if self.options.root_motion {
+            Coordinates::Unity.apply(DVec3::new(
+                pose.root.x - origin.x,
+                0.0,
+                pose.root.z - origin.z,
+            ))
+        } else {
+            DVec3::ZERO
+        };
+        set_pose(&mut self.root, root * scale, DQuat::IDENTITY);
+        out.push(&self.root);
+        let hips = DVec3::new(0.0, hips_height, 0.0);
+        let bones = bones_of(&pose.global, rest, hips);
+        let count = if self.legs == Legs::Omit {
+            FIRST_LEG_BONE
+        } else {
+            BONES.len()
+        };
+        for (k, msg) in self.bones.iter_mut().enumerate().take(count) {
+            set_pose(msg, bones.positions[k] * scale, bones.rotations[k]);
+            out.push(msg);
+        }
+    }
+}
+
 impl SchemaEncoder for VmcEncoder {
     fn encode(&mut self, view: &FrameView<'_>, out: &mut Packets) {
         out.push(&self.ok);
         self.time.set_f32(0, view.frame.time_s() as f32);
         out.push(&self.time);
         if let Some(&b) = view.bodies.first() {
-            let body = &view.frame.bodies[b];
-            let pose = *self.retarget.update(view.skeleton, body);
-            let rest = self.retarget.rest();
-            let scale = self.options.scale;
-            let origin = match self.origin {
-                Some((id, o)) if id == body.id => o,
-                _ => {
-                    self.origin = Some((body.id, pose.root));
-                    pose.root
-                }
-            };
-            let floor = rest.floor_y.unwrap_or_else(|| {
-                // No foot seen: stand the pelvis at its rest height above the soles.
-                let p = rest.positions();
-                pose.root.y + p.iter().map(|q| q.y).fold(0.0, f64::min)
-            });
-            let root = if self.options.root_motion {
-                Coordinates::Unity.apply(DVec3::new(
-                    pose.root.x - origin.x,
-                    0.0,
-                    pose.root.z - origin.z,
-                ))
-            } else {
-                DVec3::ZERO
-            };
-            set_pose(&mut self.root, root * scale, DQuat::IDENTITY);
-            out.push(&self.root);
-            let hips = DVec3::new(0.0, pose.root.y - floor, 0.0);
-            let bones = bones_of(&pose.global, rest, hips);
-            for (k, msg) in self.bones.iter_mut().enumerate() {
-                set_pose(msg, bones.positions[k] * scale, bones.rotations[k]);
-                out.push(msg);
-            }
+            self.encode_body(view, b, out);
         }
         if self.options.blendshapes {
             let style = &view.frame.style;
-            let active = style.emotion.as_deref().and_then(blendshape_of);
+            let active = style
+                .emotion
+                .as_deref()
+                .and_then(blendshape_of)
+                .and_then(|name| BLENDSHAPES.iter().position(|b| *b == name));
             let value = if style.intensity.is_finite() {
                 style.intensity.clamp(0.0, 1.0)
             } else {
                 0.0
             };
-            for (name, msg) in BLENDSHAPES.iter().zip(self.blend.iter_mut()) {
-                msg.set_f32(1, if active == Some(*name) { value } else { 0.0 });
+            let values = self.face.update(active, value, view.frame.time_s());
+            for (v, msg) in values.iter().zip(self.blend.iter_mut()) {
+                msg.set_f32(1, *v);
                 out.push(msg);
             }
             out.push(&self.apply);

@@ -11,8 +11,16 @@
 //! SpineShoulder, chest rotation), 3 `left_foot` / 4 `right_foot` (ankles, foot
 //! rotation), 5 `left_knee` / 6 `right_knee` (knees, thigh rotation), 7 `left_elbow` /
 //! 8 `right_elbow` (elbows, upper-arm rotation as VRChat asks), and `head`
-//! (`/tracking/trackers/head/...`, Kinect's head joint, head rotation), which VRChat
-//! uses to align the tracking space. Rotations come from [`crate::post::retarget`]
+//! (`/tracking/trackers/head/...`, at Kinect's Neck joint, the base of the skull, where
+//! VRChat expects the head bone's root and where the VMC Head bone sits; head
+//! rotation), which VRChat uses to align the tracking space.
+//!
+//! Positions: floor at y = 0; horizontally relative to where the pelvis was first seen
+//! (`origin = "centred"`, the default) or in the sensor's space (`origin = "sensor"`,
+//! the performer 2–3 m in front of the origin). VRChat still has to align its
+//! tracking space with the player: press "Auto-center OSC Trackers" (OSC menu) or send
+//! the `head` tracker. Legs (`legs`): knee and foot trackers are left out while Kinect
+//! only infers the legs (a seated performer), see [`VrchatOptions::legs`]. Rotations come from [`crate::post::retarget`]
 //! (T-pose = zero rotation).
 //!
 //! VRChat expects 1.0 = 1 m at the user's real height: with `avatar_height_m` set,
@@ -20,8 +28,9 @@
 //! rest pose's head joint above the soles plus 10 cm to the crown).
 
 use super::osc::{Arg, Message, Packets};
+use super::vmc::Legs;
 use super::{Coordinates, FrameView, SchemaEncoder};
-use crate::post::retarget::{BodyRetargeter, RestPose, RigJoint};
+use crate::post::retarget::{BodyRetargeter, RestPose, RigJoint, hold_legs, rest_hip_height};
 use crate::settings::KeyError;
 use crate::skeleton::KinectJoint as K;
 use glam::{DQuat, DVec3, EulerRot};
@@ -36,6 +45,16 @@ pub struct VrchatOptions {
     pub trackers: Vec<String>,
     /// The user's height as set in VRChat, metres; 0 = send the performer's real size.
     pub avatar_height_m: f64,
+    /// `centred` (default): horizontal positions relative to where the pelvis was first
+    /// seen, so the trackers start around the origin; `sensor`: the sensor's own space
+    /// (the performer is about 2–3 m from the origin). Either way, press "Auto-center OSC
+    /// Trackers" in VRChat's OSC menu, or send the `head` tracker, which VRChat aligns
+    /// with its own head.
+    pub origin: String,
+    /// `auto` (default): knee and foot trackers are sent while Kinect tracks the legs
+    /// and left out while it only infers them (a seated performer); `follow`: always;
+    /// `rest`: always at the legs' rest pose under the pelvis; `omit`: never.
+    pub legs: String,
 }
 
 impl Default for VrchatOptions {
@@ -43,6 +62,8 @@ impl Default for VrchatOptions {
         VrchatOptions {
             trackers: TRACKERS[..8].iter().map(|t| t.name.to_string()).collect(),
             avatar_height_m: 0.0,
+            origin: "centred".into(),
+            legs: "auto".into(),
         }
     }
 }
@@ -72,7 +93,14 @@ impl VrchatOptions {
                 "0 (real size) or a height of 0.3..5 m",
             ));
         }
-        Ok(())
+        if !matches!(self.origin.as_str(), "centred" | "centered" | "sensor") {
+            return Err(KeyError::new(
+                format!("{prefix}.origin"),
+                format!("{:?}", self.origin),
+                "centred or sensor",
+            ));
+        }
+        Legs::validate(prefix, &self.legs).map(drop)
     }
 }
 
@@ -142,7 +170,7 @@ pub const TRACKERS: [TrackerDef; 9] = [
     TrackerDef {
         name: "head",
         address: "head",
-        at: (K::Head, K::Head),
+        at: (K::Neck, K::Neck),
         rotation_of: "Neck1",
     },
 ];
@@ -174,6 +202,9 @@ pub struct VrchatEncoder {
     avatar_height_m: f64,
     trackers: Vec<Tracker>,
     retarget: BodyRetargeter,
+    centred: bool,
+    legs: Legs,
+    origin: Option<(u32, DVec3)>,
 }
 
 impl VrchatEncoder {
@@ -202,8 +233,19 @@ impl VrchatEncoder {
             avatar_height_m: options.avatar_height_m,
             trackers,
             retarget: BodyRetargeter::new(super::vmc::CALIBRATION_FRAMES),
+            centred: options.origin != "sensor",
+            legs: Legs::from_name(&options.legs).unwrap_or(Legs::Auto),
+            origin: None,
         }
     }
+}
+
+/// True for the knee and foot trackers.
+fn is_leg(def: &TrackerDef) -> bool {
+    matches!(
+        def.at.0,
+        K::KneeLeft | K::KneeRight | K::AnkleLeft | K::AnkleRight
+    )
 }
 
 impl SchemaEncoder for VrchatEncoder {
@@ -212,23 +254,54 @@ impl SchemaEncoder for VrchatEncoder {
             return;
         };
         let body = &view.frame.bodies[b];
-        let pose = *self.retarget.update(view.skeleton, body);
+        let mut pose = *self.retarget.update(view.skeleton, body);
+        let (send_legs, held) = match self.legs {
+            Legs::Auto => (self.retarget.legs_followed(), false),
+            Legs::Follow => (true, false),
+            Legs::Rest => (true, true),
+            Legs::Omit => (false, false),
+        };
+        if held {
+            hold_legs(&mut pose);
+        }
         let rest = self.retarget.rest();
-        let floor = rest.floor_y.unwrap_or(pose.root.y - 0.95);
+        let floor = match rest.floor_y {
+            Some(f) if !held => f,
+            _ => pose.root.y - rest_hip_height(rest),
+        };
+        let origin = match self.origin {
+            Some((id, o)) if id == body.id => o,
+            _ => {
+                self.origin = Some((body.id, pose.root));
+                pose.root
+            }
+        };
+        let shift = if self.centred {
+            DVec3::new(origin.x, floor, origin.z)
+        } else {
+            DVec3::new(0.0, floor, 0.0)
+        };
         let scale = if self.avatar_height_m > 0.0 {
             self.avatar_height_m / stature_m(rest).max(0.5)
         } else {
             1.0
         };
         let positions = crate::post::retarget::KinectPositions::of(view.skeleton, body);
+        let fk = held.then(|| pose.positions(rest));
         let unity = Coordinates::Unity;
         for t in &mut self.trackers {
+            if is_leg(&t.def) && !send_legs {
+                continue;
+            }
             let (a, c) = t.def.at;
-            let (Some(pa), Some(pc)) = (positions.get(a), positions.get(c)) else {
+            let at = |k: K| match (&fk, RigJoint::at_kinect(k)) {
+                (Some(fk), Some(j)) if is_leg(&t.def) => Some(fk[j.0]),
+                _ => positions.get(k),
+            };
+            let (Some(pa), Some(pc)) = (at(a), at(c)) else {
                 continue;
             };
-            let p = (pa + pc) * 0.5 - DVec3::new(0.0, floor, 0.0);
-            let p = unity.apply(p) * scale;
+            let p = unity.apply((pa + pc) * 0.5 - shift) * scale;
             t.position
                 .set_f32s(0, &[p.x as f32, p.y as f32, p.z as f32]);
             out.push(&t.position);

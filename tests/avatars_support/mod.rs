@@ -1,0 +1,326 @@
+//! Shared by the `avatars_*` tests: moodcast's own binary streaming to python-osc (a
+//! decoder nobody here wrote) with a large receive buffer, what it received parsed back
+//! by frame, and the receiver-side maths of the tools (a VMC receiver's forward
+//! kinematics on a humanoid T-pose).
+#![allow(dead_code)]
+
+use glam::{DQuat, DVec3};
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::{Receiver, channel};
+use std::time::{Duration, Instant};
+
+/// A python-osc receiver: binds 127.0.0.1:`argv[1]` (0: any free port) with a 8 MiB
+/// receive buffer, prints `{"port": N}`, then one JSON object per message: `wall` (Unix
+/// seconds when the datagram arrived), `time` (the bundle's timetag, or null), `addr`,
+/// `args`. Ends after 60 s without a datagram.
+pub const RECEIVER: &str = r#"
+import json, socket, sys, time
+from pythonosc.osc_packet import OscPacket
+from pythonosc.osc_bundle import OscBundle
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
+s.bind(("127.0.0.1", int(sys.argv[1])))
+print(json.dumps({"port": s.getsockname()[1]}), flush=True)
+s.settimeout(60.0)
+while True:
+    try:
+        data, _ = s.recvfrom(65536)
+    except socket.timeout:
+        break
+    wall = time.time()
+    packet = OscPacket(data)
+    tt = OscBundle(data).timestamp if OscBundle.dgram_is_bundle(data) else None
+    for tm in packet.messages:
+        m = tm.message
+        print(json.dumps({"wall": wall, "time": tt, "addr": m.address, "args": list(m.params)}), flush=True)
+"#;
+
+/// Whether python-osc is there; `None` (skip, reason printed) when not, a panic under
+/// `CI=true`.
+pub fn require_python_osc() -> Option<()> {
+    let ok = Command::new("python3")
+        .args(["-c", "import pythonosc"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if ok {
+        return Some(());
+    }
+    if std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!("python-osc is missing but CI=true: pip install python-osc");
+    }
+    eprintln!("skipping: python-osc is not installed (pip install python-osc)");
+    None
+}
+
+/// One message as python-osc decoded it.
+#[derive(Debug, Clone)]
+pub struct Got {
+    /// When it arrived, Unix seconds.
+    pub wall: f64,
+    pub addr: String,
+    pub args: Vec<serde_json::Value>,
+}
+
+impl Got {
+    pub fn f(&self, i: usize) -> f64 {
+        self.args[i].as_f64().unwrap()
+    }
+    pub fn s(&self, i: usize) -> &str {
+        self.args[i].as_str().unwrap()
+    }
+    pub fn i(&self, i: usize) -> i64 {
+        self.args[i].as_i64().unwrap()
+    }
+}
+
+/// A running python-osc receiver; killed when dropped.
+pub struct Listener {
+    child: Child,
+    lines: Receiver<String>,
+    pub port: u16,
+}
+
+impl Drop for Listener {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Listener {
+    /// Starts the receiver on `port` (0: any) and waits until it is bound.
+    pub fn start(port: u16) -> Listener {
+        let mut child = Command::new("python3")
+            .args(["-u", "-c", RECEIVER, &port.to_string()])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("python3");
+        let out = child.stdout.take().unwrap();
+        let (tx, rx) = channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(out).lines() {
+                let Ok(line) = line else { break };
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        let first = rx
+            .recv_timeout(Duration::from_secs(20))
+            .expect("the python-osc receiver did not start");
+        let v: serde_json::Value = serde_json::from_str(&first).unwrap();
+        Listener {
+            child,
+            lines: rx,
+            port: v["port"].as_u64().unwrap() as u16,
+        }
+    }
+
+    /// Every message received until `quiet` passes without one (at most `limit`).
+    pub fn collect(&self, quiet: Duration, limit: Duration) -> Vec<Got> {
+        let end = Instant::now() + limit;
+        let mut out = Vec::new();
+        while Instant::now() < end {
+            match self.lines.recv_timeout(quiet) {
+                Ok(line) => {
+                    let v: serde_json::Value = serde_json::from_str(&line).unwrap();
+                    out.push(Got {
+                        wall: v["wall"].as_f64().unwrap(),
+                        addr: v["addr"].as_str().unwrap().to_string(),
+                        args: v["args"].as_array().unwrap().clone(),
+                    });
+                }
+                Err(_) => break,
+            }
+        }
+        out
+    }
+}
+
+pub fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+pub fn fixture(rel: &str) -> PathBuf {
+    root().join("fixtures").join(rel)
+}
+
+pub fn moodcast() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_moodcast"))
+}
+
+/// Runs `moodcast stream ARGS --no-status` to completion
+/// and returns its stderr.
+pub fn stream(args: &[&str]) -> String {
+    let out = moodcast()
+        .arg("stream")
+        .args(args)
+        .args(["--no-status"])
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(out.status.success(), "stream {args:?} failed: {stderr}");
+    stderr
+}
+
+/// A free UDP port.
+pub fn free_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// One VMC frame as received: its `/VMC/Ext/T` time and every bone's local transform.
+#[derive(Debug, Clone, Default)]
+pub struct VmcFrame {
+    pub time_s: f64,
+    pub root: DVec3,
+    pub bones: Vec<(String, DVec3, DQuat)>,
+    pub blend: Vec<(String, f64)>,
+}
+
+impl VmcFrame {
+    pub fn bone(&self, name: &str) -> Option<(DVec3, DQuat)> {
+        self.bones
+            .iter()
+            .find(|(n, _, _)| n == name)
+            .map(|(_, p, q)| (*p, *q))
+    }
+    pub fn blend(&self, name: &str) -> Option<f64> {
+        self.blend.iter().find(|(n, _)| n == name).map(|(_, v)| *v)
+    }
+}
+
+/// Groups VMC messages into frames (each starts with `/VMC/Ext/OK`).
+pub fn vmc_frames(msgs: &[Got]) -> Vec<VmcFrame> {
+    let mut out: Vec<VmcFrame> = Vec::new();
+    for m in msgs {
+        match m.addr.as_str() {
+            "/VMC/Ext/OK" => out.push(VmcFrame::default()),
+            "/VMC/Ext/T" => out.last_mut().unwrap().time_s = m.f(0),
+            "/VMC/Ext/Root/Pos" => {
+                out.last_mut().unwrap().root = DVec3::new(m.f(1), m.f(2), m.f(3));
+            }
+            "/VMC/Ext/Bone/Pos" => {
+                let p = DVec3::new(m.f(1), m.f(2), m.f(3));
+                let q = DQuat::from_xyzw(m.f(4), m.f(5), m.f(6), m.f(7));
+                out.last_mut()
+                    .unwrap()
+                    .bones
+                    .push((m.s(0).to_string(), p, q));
+            }
+            "/VMC/Ext/Blend/Val" => out
+                .last_mut()
+                .unwrap()
+                .blend
+                .push((m.s(0).to_string(), m.f(1))),
+            _ => {}
+        }
+    }
+    out
+}
+
+/// Unity's humanoid parents of the 22 bones VMC performers send.
+pub const PARENT: [(&str, Option<&str>); 22] = [
+    ("Hips", None),
+    ("Spine", Some("Hips")),
+    ("Chest", Some("Spine")),
+    ("UpperChest", Some("Chest")),
+    ("Neck", Some("UpperChest")),
+    ("Head", Some("Neck")),
+    ("LeftShoulder", Some("UpperChest")),
+    ("LeftUpperArm", Some("LeftShoulder")),
+    ("LeftLowerArm", Some("LeftUpperArm")),
+    ("LeftHand", Some("LeftLowerArm")),
+    ("RightShoulder", Some("UpperChest")),
+    ("RightUpperArm", Some("RightShoulder")),
+    ("RightLowerArm", Some("RightUpperArm")),
+    ("RightHand", Some("RightLowerArm")),
+    ("LeftUpperLeg", Some("Hips")),
+    ("LeftLowerLeg", Some("LeftUpperLeg")),
+    ("LeftFoot", Some("LeftLowerLeg")),
+    ("LeftToes", Some("LeftFoot")),
+    ("RightUpperLeg", Some("Hips")),
+    ("RightLowerLeg", Some("RightUpperLeg")),
+    ("RightFoot", Some("RightLowerLeg")),
+    ("RightToes", Some("RightFoot")),
+];
+
+/// A standard humanoid's T-pose (VRM's normalised humanoid: every rest rotation the
+/// identity), local positions in Unity axes, metres, about 1.6 m tall: what a receiver
+/// that applies rotations only keeps.
+pub fn standard_t_pose(name: &str) -> DVec3 {
+    let v = DVec3::new;
+    match name {
+        "Hips" => v(0.0, 0.9, 0.0),
+        "Spine" => v(0.0, 0.08, 0.0),
+        "Chest" => v(0.0, 0.12, 0.0),
+        "UpperChest" => v(0.0, 0.12, 0.0),
+        "Neck" => v(0.0, 0.12, 0.0),
+        "Head" => v(0.0, 0.08, 0.0),
+        "LeftShoulder" => v(-0.02, 0.09, 0.0),
+        "RightShoulder" => v(0.02, 0.09, 0.0),
+        "LeftUpperArm" => v(-0.08, 0.0, 0.0),
+        "RightUpperArm" => v(0.08, 0.0, 0.0),
+        "LeftLowerArm" => v(-0.26, 0.0, 0.0),
+        "RightLowerArm" => v(0.26, 0.0, 0.0),
+        "LeftHand" => v(-0.24, 0.0, 0.0),
+        "RightHand" => v(0.24, 0.0, 0.0),
+        "LeftUpperLeg" => v(-0.08, -0.05, 0.0),
+        "RightUpperLeg" => v(0.08, -0.05, 0.0),
+        "LeftLowerLeg" | "RightLowerLeg" => v(0.0, -0.4, 0.0),
+        "LeftFoot" | "RightFoot" => v(0.0, -0.38, 0.0),
+        "LeftToes" | "RightToes" => v(0.0, -0.05, 0.12),
+        other => panic!("unknown bone {other}"),
+    }
+}
+
+/// What a VMC receiver does with a frame: sets every bone's local rotation (and, with
+/// `positions`, local position, as EVMC4U's `BonePositionSynchronize` and VMC4B do;
+/// otherwise the T-pose's) on a humanoid whose rest rotations are the identity, then
+/// forward kinematics: each bone's world position and rotation, Unity axes, Hips at the
+/// received Hips position.
+pub fn receiver_pose(frame: &VmcFrame, positions: bool) -> Vec<(String, DVec3, DQuat)> {
+    let mut out: Vec<(String, DVec3, DQuat)> = Vec::new();
+    for (name, parent) in PARENT {
+        let Some((p, q)) = frame.bone(name) else {
+            continue;
+        };
+        let local_p = if positions { p } else { standard_t_pose(name) };
+        let (wp, wq) = match parent {
+            None => (local_p, q),
+            Some(pa) => {
+                let (_, pp, pq) = out.iter().find(|(n, _, _)| n == pa).unwrap();
+                (*pp + *pq * local_p, *pq * q)
+            }
+        };
+        out.push((name.to_string(), wp, wq));
+    }
+    out
+}
+
+/// The twist (degrees, (−180, 180]) of `q` about the unit `axis`.
+pub fn twist_deg(q: DQuat, axis: DVec3) -> f64 {
+    let along = DVec3::new(q.x, q.y, q.z).dot(axis);
+    let mut a = 2.0 * along.atan2(q.w).to_degrees();
+    if a > 180.0 {
+        a -= 360.0;
+    } else if a <= -180.0 {
+        a += 360.0;
+    }
+    a
+}
+
+/// The `p`-th percentile of `v` (sorted in place).
+pub fn percentile(v: &mut [f64], p: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * p).round() as usize]
+}
