@@ -343,7 +343,7 @@ pub fn run(
     let stage_label = stage.describe();
     let latency_frames = stage.latency_frames();
     if let Ok(mut s) = telemetry.style_label.lock() {
-        *s = stage_label.clone();
+        *s = stage_label;
     }
     let (cap_tx, proc_rx) = bounded::<Frame>(capacity);
     let (proc_tx, sink_rx) = bounded::<Frame>(capacity);
@@ -444,7 +444,8 @@ pub fn run(
     sink_result??;
     Ok(Summary {
         source: source_label,
-        stage: stage_label,
+        // The style in effect at the end (live control may have changed it).
+        stage: stage.describe(),
         algorithmic_latency_frames: latency_frames,
         nominal_rate_hz,
         elapsed_s: started.elapsed().as_secs_f64(),
@@ -652,6 +653,11 @@ fn sink_loop(
             w(&frame)?;
         }
         let _ = pool.try_send(frame);
+    }
+    // The stream ended (the source ended, was stopped, or stopped sending): the
+    // receivers learn that its bodies are gone.
+    for s in sinks.iter_mut() {
+        s.finish(skeleton);
     }
     Ok(())
 }

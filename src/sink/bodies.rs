@@ -24,6 +24,11 @@ impl BodyTracker {
         }
     }
 
+    /// True when the last sent frame had bodies.
+    pub(super) fn has_bodies(&self) -> bool {
+        !self.last.is_empty()
+    }
+
     /// Records the bodies `selected` (indices into `frame.bodies`) as sent now.
     pub(super) fn update(&mut self, frame: &Frame, selected: &[usize]) {
         self.now.clear();

@@ -51,10 +51,11 @@ impl Schema {
     }
 
     /// The port the schema's receivers listen on by default (used when a target has no
-    /// port): moodcast 9000, OSCeleton 7110, VMC 39539, VRChat 9000, NI mate's add-on 7000.
+    /// port): moodcast 9010 (not 9000, which is VRChat's own), OSCeleton 7110, VMC 39539,
+    /// VRChat 9000, NI mate's add-on 7000.
     pub fn default_port(self) -> u16 {
         match self {
-            Schema::Moodcast => 9000,
+            Schema::Moodcast => 9010,
             Schema::Osceleton => 7110,
             Schema::Vmc => 39539,
             Schema::Vrchat => 9000,
@@ -133,7 +134,7 @@ impl BodySelection {
 #[serde(default, deny_unknown_fields)]
 pub struct SinkConfig {
     /// `HOST:PORT` to send to (`HOST` alone: the schema's usual port; IPv6 as `[::1]:9000`).
-    /// Required in a `[[sink]]` entry: one without it is an error, not 127.0.0.1:9000.
+    /// Required in a `[[sink]]` entry: one without it is an error, not 127.0.0.1:9010.
     #[serde(default)]
     pub target: String,
     /// `moodcast` (native), `osceleton`, `vmc`, `vrchat` or `nimate`.
@@ -158,6 +159,10 @@ pub struct SinkConfig {
     /// except NI mate).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bundles: Option<bool>,
+    /// Announce the bodies present again every this many seconds (OSCeleton's
+    /// `/new_user` + `/new_skel`, the native `/moodcast/body/new`), so that a receiver
+    /// started after a body appeared creates it; 0 = only when a body appears.
+    pub announce_s: f64,
     /// `[sink.osceleton]`: options of the `osceleton` schema.
     pub osceleton: OsceletonOptions,
     /// `[sink.vmc]`: options of the `vmc` schema.
@@ -171,13 +176,14 @@ pub struct SinkConfig {
 impl Default for SinkConfig {
     fn default() -> SinkConfig {
         SinkConfig {
-            target: "127.0.0.1:9000".into(),
+            target: "127.0.0.1:9010".into(),
             schema: "moodcast".into(),
             every: 1,
             max_rate_hz: 0.0,
             coordinates: None,
             bodies: None,
             bundles: None,
+            announce_s: 1.0,
             osceleton: OsceletonOptions::default(),
             vmc: VmcOptions::default(),
             vrchat: VrchatOptions::default(),
@@ -323,6 +329,13 @@ impl SinkConfig {
                 "a rate >= 0 Hz (0 = no limit)",
             ));
         }
+        if !(self.announce_s.is_finite() && self.announce_s >= 0.0) {
+            return Err(KeyError::new(
+                key("announce_s"),
+                self.announce_s,
+                "seconds >= 0 (0 = announce a body only when it appears)",
+            ));
+        }
         let coordinates = self.coordinates_preset().ok_or_else(|| {
             KeyError::new(
                 key("coordinates"),
@@ -379,7 +392,9 @@ impl SinkConfig {
     pub fn resolved_target(&self) -> Option<String> {
         let t = self.target.trim();
         let port_of = |p: &str| p.parse::<u16>().ok().filter(|&p| p > 0);
-        let default = self.schema_kind().map_or(9000, Schema::default_port);
+        let default = self
+            .schema_kind()
+            .map_or(Schema::Moodcast.default_port(), Schema::default_port);
         if let Some(rest) = t.strip_prefix('[') {
             let (host, after) = rest.split_once(']')?;
             if host.is_empty() {

@@ -22,6 +22,9 @@ pub struct FrameView<'a> {
     pub appeared: &'a [u32],
     /// Ids of bodies sent in the previous sent frame that are gone (or deselected) now.
     pub lost: &'a [u32],
+    /// True when every selected body is to be announced again as if new (the periodic
+    /// re-announcement, `announce_s`, for receivers started after the body appeared).
+    pub announce: bool,
     /// The target's coordinate preset.
     pub coordinates: Coordinates,
 }
@@ -47,6 +50,14 @@ pub struct FrameEncoder {
     /// The body events of the current frame.
     pub(super) tracker: BodyTracker,
     coordinates: Coordinates,
+    /// Re-announcement period, µs (0 = never), and when the next one is due.
+    announce_us: i64,
+    next_announce_us: Option<i64>,
+    /// Time and style of the last frame encoded.
+    last_time_us: i64,
+    last_style: crate::skeleton::StyleTag,
+    /// An empty frame, for [`FrameEncoder::finish`].
+    empty: Frame,
 }
 
 impl FrameEncoder {
@@ -80,6 +91,11 @@ impl FrameEncoder {
             selected: Vec::with_capacity(16),
             tracker: BodyTracker::new(),
             coordinates,
+            announce_us: (config.announce_s.max(0.0) * 1e6).round() as i64,
+            next_announce_us: None,
+            last_time_us: 0,
+            last_style: crate::skeleton::StyleTag::default(),
+            empty: Frame::default(),
         }
     }
 
@@ -121,10 +137,51 @@ impl FrameEncoder {
         if !self.rate.admit(frame.time_us) {
             return None;
         }
+        self.select(frame);
+        let announce = self.announce_due(frame.time_us);
+        Some(self.encode_selected(frame, skeleton, announce))
+    }
+
+    /// The end of the stream (the file ended, Ctrl-C, the source stopped): datagrams that
+    /// report every body sent last as lost (`/lost_user`, `/moodcast/body/lost`), or
+    /// `None` when no body was being sent. Not rate limited.
+    pub fn finish(&mut self, skeleton: &Skeleton) -> Option<&Packets> {
+        if !self.tracker.has_bodies() {
+            return None;
+        }
+        let mut empty = std::mem::take(&mut self.empty);
+        empty.time_us = self.last_time_us;
+        empty.style.clone_from(&self.last_style);
+        empty.bodies.clear();
+        self.selected.clear();
+        self.encode_selected(&empty, skeleton, false);
+        self.empty = empty;
+        Some(&self.packets)
+    }
+
+    /// True when the periodic re-announcement is due at `time_us` (a clock that jumps
+    /// back restarts the schedule).
+    fn announce_due(&mut self, time_us: i64) -> bool {
+        if self.announce_us <= 0 || self.selected.is_empty() {
+            return false;
+        }
+        match self.next_announce_us {
+            Some(next) if time_us < next && time_us >= next - self.announce_us => false,
+            Some(_) | None => {
+                // The first frame with bodies announces them as new anyway.
+                let first = self.next_announce_us.is_none();
+                self.next_announce_us = Some(time_us + self.announce_us);
+                !first
+            }
+        }
+    }
+
+    fn encode_selected(&mut self, frame: &Frame, skeleton: &Skeleton, announce: bool) -> &Packets {
+        self.last_time_us = frame.time_us;
+        self.last_style.clone_from(&frame.style);
         let timetag = frame
             .captured
             .map_or(Timetag::IMMEDIATE, |c| Timetag::from_unix_us(c.unix_us));
-        self.select(frame);
         self.tracker.update(frame, &self.selected);
         self.packets.begin(timetag);
         let view = FrameView {
@@ -133,10 +190,11 @@ impl FrameEncoder {
             bodies: &self.selected,
             appeared: &self.tracker.appeared,
             lost: &self.tracker.lost,
+            announce,
             coordinates: self.coordinates,
         };
         self.encoder.encode(&view, &mut self.packets);
         self.packets.finish();
-        Some(&self.packets)
+        &self.packets
     }
 }

@@ -68,11 +68,16 @@ pub struct SinkStats {
 /// A destination for frames. `send` must never block for long or fail the pipeline: a
 /// receiver that is down is counted in [`SinkStats::send_errors`].
 pub trait Sink: Send {
-    /// A label for logs and the summary ("127.0.0.1:9000 moodcast").
+    /// A label for logs and the summary ("127.0.0.1:9010 moodcast").
     fn label(&self) -> String;
 
     /// Encodes and sends one frame.
     fn send(&mut self, frame: &Frame, skeleton: &Skeleton);
+
+    /// The stream has ended (the file ended, Ctrl-C, the source stopped): tell the
+    /// receiver that the bodies it was sent are gone (`/lost_user`,
+    /// `/moodcast/body/lost`). The default does nothing.
+    fn finish(&mut self, _skeleton: &Skeleton) {}
 
     /// The counters so far.
     fn stats(&self) -> SinkStats;
@@ -172,6 +177,38 @@ pub(crate) fn joint_position(view: &FrameView<'_>, body: usize, joint: usize) ->
         .then(|| view.coordinates.apply(j.position))
 }
 
+/// How far above Kinect's Neck (the base of the skull) its Head joint (the top of the
+/// head) sits, metres: the median over `fixtures/kinect-v2/Ges01_wavehand.csv`.
+pub const HEAD_ABOVE_NECK_M: f64 = 0.13;
+
+/// A head position for a skeleton that has no head-top joint (the Bandai BVH skeleton,
+/// whose `Head` is Kinect's Neck): [`HEAD_ABOVE_NECK_M`] beyond the neck along the neck
+/// (SpineShoulder → Neck), in the receiver's axes; `None` without both joints.
+pub(crate) fn derived_head(view: &FrameView<'_>, body: usize) -> Option<DVec3> {
+    let sk = view.skeleton;
+    let neck = joint_position(
+        view,
+        body,
+        sk.kinect_index(crate::skeleton::KinectJoint::Neck)?,
+    )?;
+    let base = joint_position(
+        view,
+        body,
+        sk.kinect_index(crate::skeleton::KinectJoint::SpineShoulder)?,
+    )?;
+    let up = (neck - base).try_normalize()?;
+    Some(neck + up * HEAD_ABOVE_NECK_M)
+}
+
+/// Warns once per skeleton that `schema` derives the head of a skeleton without one.
+pub(crate) fn warn_derived_head(schema: &str, skeleton: &Skeleton) {
+    tracing::warn!(
+        "{schema}: skeleton '{}' has no head-top joint; sending `head` {:.0} cm beyond its neck along the neck",
+        skeleton.name(),
+        HEAD_ABOVE_NECK_M * 100.0
+    );
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -202,6 +239,8 @@ mod tests {
         assert_eq!(c.body_selection(), Some(BodySelection::Ids(vec![1])));
         assert_eq!(c.every, 2);
         let c = SinkConfig::parse_flag("10.0.0.2").unwrap();
+        assert_eq!(c.resolved_target().as_deref(), Some("10.0.0.2:9010"));
+        let c = SinkConfig::parse_flag("10.0.0.2,vrchat").unwrap();
         assert_eq!(c.resolved_target().as_deref(), Some("10.0.0.2:9000"));
         let c = SinkConfig::parse_flag("10.0.0.2,vmc").unwrap();
         assert_eq!(c.resolved_target().as_deref(), Some("10.0.0.2:39539"));

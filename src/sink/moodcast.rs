@@ -8,8 +8,8 @@
 //! |---|---|---|
 //! | `/moodcast/frame` | `i seq, d time_s, i bodies` | frame counter (mod 2³¹), seconds since the session start, bodies that follow |
 //! | `/moodcast/style` | `s emotion, f intensity` | style applied (`neutral` when none) and its intensity α (0..2) |
-//! | `/moodcast/body/new` | `i id` | a body id not in the previous sent frame |
-//! | `/moodcast/body/lost` | `i id` | a body id of the previous sent frame that is gone |
+//! | `/moodcast/body/new` | `i id` | a body id not in the previous sent frame; every body sent, again every `announce_s` (default 1 s) |
+//! | `/moodcast/body/lost` | `i id` | a body id of the previous sent frame that is gone; every body sent, when the stream ends (file end, Ctrl-C, the OSC tracker stops) |
 //! | `/moodcast/body` | `i id, i joints` | a body's joints follow |
 //! | `/moodcast/joint` | `i id, s name, f x, f y, f z, f confidence, i state` | one joint: body id, the skeleton's joint name (Kinect SDK names for Kinect), position in metres in the target's coordinate preset (default moodcast's world: X to the sensor's left, Y up, Z away from the sensor), confidence 0..1, tracking state 0 not tracked / 1 inferred / 2 tracked |
 //! | `/moodcast/frame/end` | `i seq` | the frame is complete |
@@ -125,9 +125,17 @@ impl SchemaEncoder for MoodcastEncoder {
         self.style.set_f32(1, intensity);
         out.push(&self.style);
 
-        for &id in view.appeared {
-            self.new_body.set_i32(0, id as i32);
-            out.push(&self.new_body);
+        // The periodic re-announcement names every body sent (those new included).
+        if view.announce {
+            for &b in view.bodies {
+                self.new_body.set_i32(0, frame.bodies[b].id as i32);
+                out.push(&self.new_body);
+            }
+        } else {
+            for &id in view.appeared {
+                self.new_body.set_i32(0, id as i32);
+                out.push(&self.new_body);
+            }
         }
         for &id in view.lost {
             self.lost_body.set_i32(0, id as i32);

@@ -180,10 +180,13 @@ impl SchemaEncoder for NimateEncoder {
                 [glam::DQuat::IDENTITY; crate::post::retarget::RIG_JOINT_COUNT]
             };
             for (k, (_, kinect, _)) in JOINTS.iter().enumerate() {
-                let Some(j) = view.skeleton.kinect_index(*kinect) else {
-                    continue;
+                let p = match view.skeleton.kinect_index(*kinect) {
+                    Some(j) => joint_position(view, b, j),
+                    // No head-top joint (Bandai BVH): derived beyond the neck.
+                    None if *kinect == K::Head => super::derived_head(view, b),
+                    None => None,
                 };
-                let Some(p) = joint_position(view, b, j) else {
+                let Some(p) = p else {
                     continue;
                 };
                 let msg = &mut entry.joints[k];

@@ -57,6 +57,21 @@ impl Sink for OscSink {
         }
     }
 
+    fn finish(&mut self, skeleton: &Skeleton) {
+        let Some(packets) = self.encoder.finish(skeleton) else {
+            return;
+        };
+        for datagram in packets.iter() {
+            match self.sender.send(datagram) {
+                Ok(()) => {
+                    self.stats.datagrams += 1;
+                    self.stats.bytes += datagram.len() as u64;
+                }
+                Err(_) => self.stats.send_errors += 1,
+            }
+        }
+    }
+
     fn stats(&self) -> SinkStats {
         self.stats
     }

@@ -9,7 +9,13 @@
 //! | `/lost_user` | `i user` | a body id is gone |
 //! | `/joint` | `s name, i user, f x, f y, f z` (+ `f confidence` with `confidence = true`) | every joint with confidence ≥ `min_confidence` (OSCeleton: 0.5) |
 //!
-//! Joint names are OSCeleton's, from the Kinect v2 joints: `head` Head, `neck` Neck,
+//! With `announce_s` (default 1 s) every body sent is announced again (`/new_user` and
+//! `/new_skel`) so that a consumer started later creates it; when the stream ends (file
+//! end, Ctrl-C, the OSC tracker feeding `osc:PORT` stops) every body gets `/lost_user`.
+//!
+//! Joint names are OSCeleton's, from the Kinect v2 joints: `head` Head (for a skeleton
+//! without a head-top joint, such as the Bandai BVH, derived 13 cm beyond the neck
+//! along the neck, with a warning), `neck` Neck,
 //! `torso` SpineMid, `waist` SpineBase, `l_shoulder` ShoulderLeft, `l_elbow`, `l_wrist`,
 //! `l_hand` HandLeft, `l_fingertip` HandTipLeft, `l_hip`, `l_knee`, `l_ankle`, `l_foot`
 //! FootLeft, and the same with `r_` (the collars have no Kinect v2 joint). `l_` is the
@@ -149,6 +155,8 @@ pub struct OsceletonEncoder {
     /// Skeleton joint index of each entry of [`JOINTS`] (for the current skeleton).
     index: [Option<usize>; 23],
     skeleton_key: SkeletonKey,
+    /// The skeleton has no head-top joint: `head` is derived ([`super::derived_head`]).
+    derive_head: bool,
     new_user: Message,
     new_skel: Message,
     lost_user: Message,
@@ -180,6 +188,7 @@ impl OsceletonEncoder {
             joints,
             index: [None; 23],
             skeleton_key: SkeletonKey::default(),
+            derive_head: false,
             new_user: msg("/new_user", &[Arg::Int(0)]),
             new_skel: msg("/new_skel", &[Arg::Int(0)]),
             lost_user: msg("/lost_user", &[Arg::Int(0)]),
@@ -196,7 +205,20 @@ impl OsceletonEncoder {
             if self.index[1].is_some() {
                 self.index[22] = None;
             }
+            self.derive_head =
+                self.index[0].is_none() && skeleton.kinect_index(KinectJoint::Neck).is_some();
+            if self.derive_head {
+                super::warn_derived_head("osceleton", skeleton);
+            }
         }
+    }
+
+    /// `/new_user` and `/new_skel` for body `id`.
+    fn announce(&mut self, id: u32, out: &mut Packets) {
+        self.new_user.set_i32(0, id as i32);
+        out.push(&self.new_user);
+        self.new_skel.set_i32(0, id as i32);
+        out.push(&self.new_skel);
     }
 
     /// OSCeleton's coordinates of a position in metres (sensor axes).
@@ -227,11 +249,15 @@ impl SchemaEncoder for OsceletonEncoder {
     fn encode(&mut self, view: &FrameView<'_>, out: &mut Packets) {
         self.prepare(view.skeleton);
         if self.options.events {
-            for &id in view.appeared {
-                self.new_user.set_i32(0, id as i32);
-                out.push(&self.new_user);
-                self.new_skel.set_i32(0, id as i32);
-                out.push(&self.new_skel);
+            // The periodic re-announcement names every body sent (those new included).
+            if view.announce {
+                for &b in view.bodies {
+                    self.announce(view.frame.bodies[b].id, out);
+                }
+            } else {
+                for &id in view.appeared {
+                    self.announce(id, out);
+                }
             }
             for &id in view.lost {
                 self.lost_user.set_i32(0, id as i32);
@@ -241,11 +267,18 @@ impl SchemaEncoder for OsceletonEncoder {
         for &b in view.bodies {
             let body = &view.frame.bodies[b];
             for k in 0..JOINTS.len() {
-                let Some(j) = self.index[k] else { continue };
-                let Some(p) = joint_position(view, b, j) else {
+                let found = match self.index[k] {
+                    Some(j) => joint_position(view, b, j).map(|p| (p, body.joints[j].confidence)),
+                    None if k == 0 && self.derive_head => {
+                        let neck = view.skeleton.kinect_index(KinectJoint::Neck);
+                        let c = neck.map_or(0.0, |n| body.joints[n].confidence);
+                        super::derived_head(view, b).map(|p| (p, c))
+                    }
+                    None => None,
+                };
+                let Some((p, confidence)) = found else {
                     continue;
                 };
-                let confidence = body.joints[j].confidence;
                 if confidence < self.options.min_confidence {
                     continue;
                 }
