@@ -31,8 +31,8 @@ pub mod stylize;
 /// style learned from data (spectral style transfer), and sends them over OSC/UDP to the
 /// tools that animate avatars (VMC receivers, OSCeleton consumers, VRChat, Blender).
 ///
-/// With no subcommand, moodcast streams the bundled recording to 127.0.0.1:9000 in its
-/// native OSC schema (try `oscdump 9000` in another terminal).
+/// With no subcommand, moodcast streams the bundled recording to 127.0.0.1:9010 in its
+/// native OSC schema (try `oscdump 9010` in another terminal).
 #[derive(Debug, Parser)]
 #[command(
     name = "moodcast",

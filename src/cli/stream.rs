@@ -16,8 +16,9 @@ use std::time::Duration;
 ///
 /// The source is a recorded file (.bvh, Kinect v2 .csv, .mcr) replayed at its own pace, a
 /// Kinect (`kinect`, OpenNI2 + NiTE2), or another tracker's OSC output (`osc:PORT`).
-/// With no arguments it replays the bundled recording to 127.0.0.1:9000 in the native
-/// `moodcast` schema: run `oscdump 9000` in another terminal to see it.
+/// With no arguments it replays the bundled recording to 127.0.0.1:9010 in the native
+/// `moodcast` schema: run `oscdump 9010` in another terminal to see it (add --loop to
+/// keep it going while you try the controls below; Ctrl-C stops).
 ///
 /// With --emotion other than neutral, a sliding window of the last --window seconds of
 /// every joint is restyled each frame; the output shows the motion of --latency frames
@@ -27,12 +28,16 @@ use std::time::Duration;
 ///   oscsend localhost 9100 /moodcast/emotion s happy
 ///   oscsend localhost 9100 /moodcast/intensity f 0.5
 ///   oscsend localhost 9100 /moodcast/bypass i 1
-/// `--emotion neutral` is a plain pass-through (no delay, no live control) unless
-/// --control-port is given, which starts the stage unstyled, ready to switch.
+/// A neutral start (the default) is unstyled but ready to switch while the control port
+/// is on; `--control-port 0` makes it a plain pass-through (no delay, no live control).
+///
+/// Receivers get `/new_user`-style announcements of the bodies present every
+/// announce_s (1 s; a receiver started late still creates them) and a lost event for
+/// each when the stream ends (end of file, Ctrl-C, the OSC tracker stops).
 ///
 /// Examples:
-///   moodcast stream
-///   moodcast stream --emotion angry
+///   moodcast stream --loop
+///   moodcast stream --emotion Angry --loop
 ///   moodcast stream --source walk.bvh --loop --emotion sad
 ///   moodcast stream --source kinect --emotion happy --osc 127.0.0.1:39539,vmc
 ///   moodcast stream --emotion neutral --control-port 9100 --source kinect
@@ -55,15 +60,21 @@ pub struct StreamArgs {
     /// Stop this many seconds into the file [stream.trim_end_s].
     #[arg(long, value_name = "SECONDS")]
     pub trim_end: Option<f64>,
-    /// Style to apply: neutral, a shipped style (angry, happy, sad, ...) or a model file [style.emotion].
+    /// Style to apply: neutral, a shipped style (angry, happy, sad, ...; any case) or a model file [style.emotion].
     #[arg(long, value_name = "NAME")]
     pub emotion: Option<String>,
     /// Intensity: 0 = bypass, 1 = as learned, 2 = exaggerated [style.intensity].
     #[arg(long, value_name = "A")]
     pub intensity: Option<f64>,
-    /// OSC target HOST:PORT[,schema]; repeat for several. Schemas: moodcast (default),
-    /// osceleton, vmc, vrchat, nimate. Replaces the config's [[sink]] entries.
-    #[arg(long, value_name = "HOST:PORT[,SCHEMA]", value_parser = SinkConfig::parse_flag)]
+    /// OSC target HOST[:PORT][,SCHEMA][,KEY=VALUE...]; repeat for several. Replaces the
+    /// config's [[sink]] entries. Schemas and the port used when none is given:
+    /// moodcast 9010 (native, the default), osceleton 7110, vmc 39539, vrchat 9000 (VRChat's
+    /// own), nimate 7000. Keys are a [[sink]] entry's: every, max_rate_hz, bodies,
+    /// coordinates, bundles, announce_s, and the schema's table dotted, e.g.
+    ///   --osc 127.0.0.1,vmc,max_rate_hz=60,vmc.legs=rest
+    ///   --osc 127.0.0.1:7110,osceleton,osceleton.units=metres
+    ///   --osc 127.0.0.1,vrchat,vrchat.avatar_height_m=1.7
+    #[arg(long, value_name = "HOST[:PORT][,SCHEMA][,KEY=VALUE]", value_parser = SinkConfig::parse_flag)]
     pub osc: Vec<SinkConfig>,
     /// Also write the frames exactly as sent to FILE.mcr or FILE.csv (a new file: an
     /// existing one is refused unless --force).
@@ -99,8 +110,8 @@ pub struct StreamArgs {
     /// Smooth the output with the One Euro filter [filter.enabled].
     #[arg(long)]
     pub filter: bool,
-    /// OSC control port on 127.0.0.1 (/moodcast/emotion, /moodcast/intensity, /moodcast/bypass); 0 = off.
-    /// Given with --emotion neutral, starts the stage unstyled, ready to switch [control.port].
+    /// OSC control port on 127.0.0.1 (/moodcast/emotion, /moodcast/intensity, /moodcast/bypass);
+    /// default 9100; 0 = off (and a neutral stream a plain pass-through) [control.port].
     #[arg(long, value_name = "PORT")]
     pub control_port: Option<u16>,
     /// No status line on stderr.
@@ -129,7 +140,7 @@ pub fn effective_config(args: &StreamArgs, config: &Config) -> anyhow::Result<Co
         c.stream.trim_end_s = v;
     }
     if let Some(e) = &args.emotion {
-        c.style.emotion = e.clone();
+        c.style.emotion = style_name(e);
     }
     if let Some(a) = args.intensity {
         c.style.intensity = a;
@@ -163,6 +174,17 @@ pub fn effective_config(args: &StreamArgs, config: &Config) -> anyhow::Result<Co
     }
     check_flags(&c)?;
     Ok(c)
+}
+
+/// `--emotion` as the style library names it: a style name in any case (`Angry`) is
+/// lower-cased; a model file (a path or `.json`) is kept as given.
+pub(crate) fn style_name(emotion: &str) -> String {
+    let is_file = emotion.contains(['/', '\\']) || emotion.to_ascii_lowercase().ends_with(".json");
+    if is_file {
+        emotion.to_string()
+    } else {
+        emotion.to_ascii_lowercase()
+    }
 }
 
 /// Validates a configuration the command-line flags were applied over.
@@ -430,7 +452,7 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
         &skeleton,
         source.nominal_rate_hz(),
         &telemetry,
-        args.control_port.is_some_and(|p| p != 0),
+        config.control.port != 0,
     )?;
     let controls = start_controls(&config, library, &telemetry);
     let sinks = sink::build_all(&config.sink)?;
