@@ -46,4 +46,12 @@ impl Stage for PassThrough {
     fn describe(&self) -> String {
         "pass-through".into()
     }
+
+    /// A plain pass-through cannot switch: the command is ignored, with a warning that
+    /// says how to start a stream that can.
+    fn control(&mut self, command: &ControlCommand) {
+        tracing::warn!(
+            "control: {command:?} ignored: this stream is a plain pass-through (--emotion neutral without --control-port); start it with --emotion NAME or --control-port PORT to switch live"
+        );
+    }
 }

@@ -28,8 +28,9 @@ use std::time::Duration;
 ///   oscsend localhost 9100 /moodcast/emotion s happy
 ///   oscsend localhost 9100 /moodcast/intensity f 0.5
 ///   oscsend localhost 9100 /moodcast/bypass i 1
-/// A neutral start (the default) is unstyled but ready to switch while the control port
-/// is on; `--control-port 0` makes it a plain pass-through (no delay, no live control).
+/// `--emotion neutral` (the default) is a plain pass-through (no delay, no live control:
+/// a control command gets a warning saying how to start instead) unless --control-port
+/// is given, which starts the stage unstyled, ready to switch.
 ///
 /// Receivers get `/new_user`-style announcements of the bodies present every
 /// announce_s (1 s; a receiver started late still creates them) and a lost event for
@@ -111,7 +112,8 @@ pub struct StreamArgs {
     #[arg(long)]
     pub filter: bool,
     /// OSC control port on 127.0.0.1 (/moodcast/emotion, /moodcast/intensity, /moodcast/bypass);
-    /// default 9100; 0 = off (and a neutral stream a plain pass-through) [control.port].
+    /// default 9100; 0 = off. Given with --emotion neutral, starts the stage unstyled,
+    /// ready to switch [control.port].
     #[arg(long, value_name = "PORT")]
     pub control_port: Option<u16>,
     /// No status line on stderr.
@@ -278,11 +280,7 @@ pub fn start_controls(
 ) -> LiveControls {
     use crate::control::{CommandSink, ControlPort, ControlState, Keyboard, channel, key_styles};
     let Some(library) = library else {
-        return LiveControls {
-            receiver: None,
-            _port: None,
-            _keyboard: None,
-        };
+        return pass_through_controls(config, telemetry);
     };
     let (tx, rx) = channel();
     let sink = CommandSink::new(
@@ -314,6 +312,29 @@ pub fn start_controls(
         _port: port,
         _keyboard: keyboard,
     }
+}
+
+/// The control port of a plain pass-through (neutral without --control-port): it listens
+/// as configured, so that a command is not silently lost; the pass-through stage warns
+/// that it cannot switch and says how to start instead.
+fn pass_through_controls(config: &Config, telemetry: &Arc<Telemetry>) -> LiveControls {
+    use crate::control::{CommandSink, ControlPort, ControlState, channel};
+    let mut controls = LiveControls {
+        receiver: None,
+        _port: None,
+        _keyboard: None,
+    };
+    if config.control.port == 0 {
+        return controls;
+    }
+    let (tx, rx) = channel();
+    let state = Arc::new(ControlState::new(config.style.intensity));
+    let sink = CommandSink::new(tx, state, telemetry.clone(), None);
+    if let Ok(p) = ControlPort::start(&config.control, sink, config.control.style_policy()) {
+        controls.receiver = Some(rx);
+        controls._port = Some(p);
+    }
+    controls
 }
 
 /// Keeps copies of the frames of the first `limit_us` of a stream, for `--preview`.
@@ -452,7 +473,7 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
         &skeleton,
         source.nominal_rate_hz(),
         &telemetry,
-        config.control.port != 0,
+        args.control_port.is_some_and(|p| p != 0),
     )?;
     let controls = start_controls(&config, library, &telemetry);
     let sinks = sink::build_all(&config.sink)?;

@@ -1221,6 +1221,43 @@ mod tests {
     }
 
     #[test]
+    fn the_forearm_twist_is_shared_and_followed_through_a_half_turn() {
+        // The left thumb turns about the forearm from forward through 180° and back to
+        // 20°: the twist the hand gets is half of it, never wrapping to the other side.
+        let rest = RestPose::default();
+        let mut share = TwistShare::default();
+        let (fore, hand) = (18, 19);
+        let mut last: Option<f64> = None;
+        for k in 0..=60 {
+            let angle = (k as f64 * 6.0).min(190.0).to_radians();
+            let mut arr = [None; 25];
+            let base = pose(0.0, 0.0);
+            for kj in KinectJoint::ALL {
+                arr[kj.index()] = base.get(kj);
+            }
+            let wrist = arr[K::WristLeft.index()].unwrap();
+            let thumb = DQuat::from_rotation_x(angle) * DVec3::new(0.0, 0.0, -0.04);
+            arr[K::ThumbLeft.index()] = Some(wrist + thumb);
+            let mut p = solve(&KinectPositions::from_array(arr), &rest);
+            share.apply(&mut p, &rest);
+            let (_, hand_twist) = swing_twist(p.local[hand], rest.directions[hand]);
+            let (_, fore_twist) = swing_twist(p.local[fore], rest.directions[fore]);
+            assert!(
+                hand_twist.abs() <= std::f64::consts::FRAC_PI_2 + 1e-9,
+                "{k}"
+            );
+            assert!((hand_twist - fore_twist).abs() < 1e-6, "{k}: shared evenly");
+            if let Some(l) = last {
+                assert!(
+                    (hand_twist - l).abs() <= MAX_TWIST_STEP_RAD / 2.0 + 1e-9,
+                    "{k}: no flip"
+                );
+            }
+            last = Some(hand_twist);
+        }
+    }
+
+    #[test]
     fn rig_names_cover_the_cmu_joint_map() {
         let map = crate::skeleton::JointMap::builtin_named("cmu").unwrap();
         for (name, k) in &map.joints {

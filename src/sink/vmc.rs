@@ -558,6 +558,36 @@ mod tests {
     }
 
     #[test]
+    fn the_face_cross_fades_from_the_strongest_style_tags() {
+        // The stage's linear cross-fade over 30 frames from Angry (index 1) at 1.0 to
+        // Sorrow (index 2) at 1.0, tagged with the stronger only.
+        let mut face = FaceFade::default();
+        let mut last = [0.0f32; 3];
+        for k in 0..60 {
+            let w = (k as f32 / 30.0).clamp(0.0, 1.0);
+            let (active, value) = if w <= 0.5 { (1, 1.0 - w) } else { (2, w) };
+            let v = face.update(Some(active), value, k as f64 / 30.0);
+            if k > 0 {
+                for i in 0..3 {
+                    assert!(
+                        (v[i] - last[i]).abs() <= 2.0 / 30.0 + 1e-5,
+                        "frame {k}: {v:?} after {last:?}"
+                    );
+                }
+            }
+            if w > 0.5 {
+                // The old one fades exactly as the stage's coefficient does.
+                assert!((v[1] - (1.0 - w)).abs() < 1e-4, "frame {k}: {v:?}");
+            }
+            last = v;
+        }
+        assert_eq!(last, [0.0, 0.0, 1.0]);
+        // Without a fade (crossfade 0) both change at once.
+        let v = face.update(Some(0), 0.8, 3.0);
+        assert_eq!(v, [0.8, 0.0, 0.0]);
+    }
+
+    #[test]
     fn emotions_map_to_vrm_blendshapes() {
         assert_eq!(blendshape_of("happy"), Some("Joy"));
         assert_eq!(blendshape_of("Angry"), Some("Angry"));
