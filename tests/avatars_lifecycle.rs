@@ -92,7 +92,9 @@ fn the_end_of_a_file_reports_every_body_lost_after_announcing_it_every_second() 
     assert!(lost > last_joint, "/lost_user after the last /joint");
     assert_eq!(o[lost].i(0), o[last_joint].i(1), "the user that was sent");
     assert_eq!(count(&n, "/moodcast/body/lost"), 1);
-    assert_eq!(n.last().unwrap().addr, "/moodcast/frame/end");
+    // After the last frame, the end of the stream: the lost event alone, no frame.
+    assert_eq!(n.last().unwrap().addr, "/moodcast/body/lost");
+    assert_eq!(n[n.len() - 2].addr, "/moodcast/frame/end");
 }
 
 #[test]

@@ -37,11 +37,7 @@ fn run(source: &str, emotion: &str, extra: &str) -> (Vec<VmcFrame>, Clip) {
         sent.to_str().unwrap(),
     ]);
     let msgs = listener.collect(Duration::from_millis(1500), Duration::from_secs(60));
-    let mut frames = vmc_frames(&msgs);
-    // The end of the stream: a last frame without a body (the face, no bones).
-    if frames.last().is_some_and(|f| f.bones.is_empty()) {
-        frames.pop();
-    }
+    let frames = vmc_frames(&msgs);
     let (clip, _) = read_clip(&sent, &ReadOptions::default()).unwrap();
     assert_eq!(
         frames.len(),

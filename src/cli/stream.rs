@@ -75,7 +75,7 @@ pub struct StreamArgs {
     ///   --osc 127.0.0.1,vmc,max_rate_hz=60,vmc.legs=rest
     ///   --osc 127.0.0.1:7110,osceleton,osceleton.units=metres
     ///   --osc 127.0.0.1,vrchat,vrchat.avatar_height_m=1.7
-    #[arg(long, value_name = "HOST[:PORT][,SCHEMA][,KEY=VALUE]", value_parser = SinkConfig::parse_flag)]
+    #[arg(long, value_name = "HOST[:PORT][,SCHEMA][,KEY=VALUE]", value_parser = SinkConfig::parse_flag, verbatim_doc_comment)]
     pub osc: Vec<SinkConfig>,
     /// Also write the frames exactly as sent to FILE.mcr or FILE.csv (a new file: an
     /// existing one is refused unless --force).

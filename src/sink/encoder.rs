@@ -25,6 +25,9 @@ pub struct FrameView<'a> {
     /// True when every selected body is to be announced again as if new (the periodic
     /// re-announcement, `announce_s`, for receivers started after the body appeared).
     pub announce: bool,
+    /// True for the stream's end ([`FrameEncoder::finish`]): no body, and schemas send
+    /// only their lost events (no frame of their own).
+    pub end: bool,
     /// The target's coordinate preset.
     pub coordinates: Coordinates,
 }
@@ -139,7 +142,7 @@ impl FrameEncoder {
         }
         self.select(frame);
         let announce = self.announce_due(frame.time_us);
-        Some(self.encode_selected(frame, skeleton, announce))
+        Some(self.encode_selected(frame, skeleton, announce, false))
     }
 
     /// The end of the stream (the file ended, Ctrl-C, the source stopped): datagrams that
@@ -154,7 +157,7 @@ impl FrameEncoder {
         empty.style.clone_from(&self.last_style);
         empty.bodies.clear();
         self.selected.clear();
-        self.encode_selected(&empty, skeleton, false);
+        self.encode_selected(&empty, skeleton, false, true);
         self.empty = empty;
         Some(&self.packets)
     }
@@ -176,7 +179,13 @@ impl FrameEncoder {
         }
     }
 
-    fn encode_selected(&mut self, frame: &Frame, skeleton: &Skeleton, announce: bool) -> &Packets {
+    fn encode_selected(
+        &mut self,
+        frame: &Frame,
+        skeleton: &Skeleton,
+        announce: bool,
+        end: bool,
+    ) -> &Packets {
         self.last_time_us = frame.time_us;
         self.last_style.clone_from(&frame.style);
         let timetag = frame
@@ -191,6 +200,7 @@ impl FrameEncoder {
             appeared: &self.tracker.appeared,
             lost: &self.tracker.lost,
             announce,
+            end,
             coordinates: self.coordinates,
         };
         self.encoder.encode(&view, &mut self.packets);

@@ -105,6 +105,14 @@ impl Default for MoodcastEncoder {
 impl SchemaEncoder for MoodcastEncoder {
     fn encode(&mut self, view: &FrameView<'_>, out: &mut Packets) {
         self.prepare(view.skeleton);
+        if view.end {
+            // The stream ended: the bodies are lost, and that is all (no frame).
+            for &id in view.lost {
+                self.lost_body.set_i32(0, id as i32);
+                out.push(&self.lost_body);
+            }
+            return;
+        }
         let frame = view.frame;
         let seq = (frame.seq & 0x7fff_ffff) as i32;
         self.frame.set_i32(0, seq);

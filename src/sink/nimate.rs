@@ -163,6 +163,9 @@ impl NimateEncoder {
 
 impl SchemaEncoder for NimateEncoder {
     fn encode(&mut self, view: &FrameView<'_>, out: &mut Packets) {
+        if view.end {
+            return; // NI mate has no lost event.
+        }
         let count = if self.options.user_suffix {
             view.bodies.len()
         } else {

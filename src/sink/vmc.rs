@@ -455,6 +455,9 @@ impl VmcEncoder {
 
 impl SchemaEncoder for VmcEncoder {
     fn encode(&mut self, view: &FrameView<'_>, out: &mut Packets) {
+        if view.end {
+            return; // VMC has no lost event: the receiver keeps the last pose.
+        }
         out.push(&self.ok);
         self.time.set_f32(0, view.frame.time_s() as f32);
         out.push(&self.time);
