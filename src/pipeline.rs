@@ -174,7 +174,8 @@ impl From<FormatError> for PipelineError {
 pub struct Summary {
     /// The source's description.
     pub source: String,
-    /// The stage's description.
+    /// The stage's description at the end of the run (the style in effect after any live
+    /// change).
     pub stage: String,
     /// Algorithmic delay of the stage, frames.
     pub algorithmic_latency_frames: usize,
