@@ -163,6 +163,9 @@ impl NimateEncoder {
 
 impl SchemaEncoder for NimateEncoder {
     fn encode(&mut self, view: &FrameView<'_>, out: &mut Packets) {
+        if view.end {
+            return; // NI mate has no lost event.
+        }
         let count = if self.options.user_suffix {
             view.bodies.len()
         } else {
@@ -180,10 +183,13 @@ impl SchemaEncoder for NimateEncoder {
                 [glam::DQuat::IDENTITY; crate::post::retarget::RIG_JOINT_COUNT]
             };
             for (k, (_, kinect, _)) in JOINTS.iter().enumerate() {
-                let Some(j) = view.skeleton.kinect_index(*kinect) else {
-                    continue;
+                let p = match view.skeleton.kinect_index(*kinect) {
+                    Some(j) => joint_position(view, b, j),
+                    // No head-top joint (Bandai BVH): derived beyond the neck.
+                    None if *kinect == K::Head => super::derived_head(view, b),
+                    None => None,
                 };
-                let Some(p) = joint_position(view, b, j) else {
+                let Some(p) = p else {
                     continue;
                 };
                 let msg = &mut entry.joints[k];
