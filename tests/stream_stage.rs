@@ -65,7 +65,7 @@ fn a_body_appearing_mid_stream_leaving_and_returning() {
         .unwrap()
         .with_telemetry(telemetry.clone());
     let d = stage.latency_frames();
-    assert_eq!(d, 2);
+    assert_eq!(d, 1);
     let out = run(&mut stage, &frames);
     for (i, f) in out.iter().enumerate() {
         let ids: Vec<u32> = f.bodies.iter().map(|b| b.id).collect();

@@ -1,5 +1,7 @@
 //! The near-real-time sliding-window spectral transfer: the process stage of
-//! `moodcast stream` (DESIGN.md, "Streaming").
+//! `moodcast stream` (DESIGN.md, "Streaming"). Engine v2 runs in rotations ([`v2`]);
+//! what follows describes the positional modes, whose machinery (grid, bodies, held
+//! joints, delay, windows, prediction, cross-fades) engine v2 shares.
 //!
 //! Per body (up to [`MAX_BODIES`], all state made once), per joint with a Kinect v2 twin
 //! and axis of the body-local frame (and the pelvis height; the horizontal root trajectory
@@ -24,21 +26,29 @@
 //! them, so the last `d` frames of motion leave too.
 //! [`crate::pipeline::Stage::latency_frames`] reports `d`.
 //!
-//! The analysis window and the default `d` come from `moodcast stream-fidelity` on the
-//! shared data (21 neutral clips × angry, happy, sad; the error of the stream against the
-//! offline transfer of the same clip over the size of the style's effect). Read at the
+//! Engine v2 (`mode = v2`, the default) keeps rings of joint rotations instead
+//! ([`v2`]): the same grid, delay, bodies, held joints and cross-fades, the change made
+//! in rotations with pairs chosen live. The default `d = 1` (33 ms at 30 fps) comes from
+//! `moodcast stream-fidelity` on the shared data (21 neutral clips × angry, happy, sad,
+//! against offline engine v2 with `--keep-timing`): the error is flat in d (0.977, 0.981,
+//! 0.973, 0.961 at d = 0, 1, 2, 4; 0.934 centred), so more delay buys nothing, and the
+//! jerk ratio is 1.18 at d = 0 and 1 (1.52 at d = 2); d = 1 keeps one real sample after
+//! the tap for the feet's contact speed.
+//!
+//! The positional modes: the analysis window and their `d` come from the same command
+//! (the error against the positional offline transfer over the size of the style's
+//! effect). Read at the
 //! tap `n − 1 − d` of a plain window, the newest samples sit at the window's edge: with a
 //! rectangular window the error is 0.57–0.66 for d ≤ 4 (the wrap from the newest to the
 //! oldest sample is a jump), with a Hann window compensated at the tap 1.8–12.5 (dividing
 //! by the window's small weight there), with the mirrored window 0.52–0.77 and a jerk
-//! 3–8 times the offline output's. The default `predictive` window ([`window`],
+//! 3–8 times the offline output's. The `predictive` window ([`window`],
 //! [`predict`]) continues each channel by linear prediction so that the Hann window the
 //! model was learned with is centred on the tap: 0.46 at d = 0, 0.43 at d = 2, 0.40 at
 //! d = 4, against 0.35 for the centred stream (d = n/2, one second), with a jerk 0.6
-//! times the offline output's. The default d = 4 (133 ms at 30 fps) is the smallest that
-//! keeps the error under 0.5 with margin both when the stream uses the class detected
-//! offline on the whole clip (0.40) and when it detects each body's class itself (0.47;
-//! 0.50 at d = 2).
+//! times the offline output's; d = 4 (133 ms) keeps the error under 0.5 with margin
+//! both when the stream uses the class detected offline on the whole clip (0.40) and
+//! when it detects each body's class itself (0.47; 0.50 at d = 2).
 //!
 //! Samples are on a uniform grid at the source's nominal rate: a frame that comes more
 //! than one period after the previous one (a dropped Kinect frame) advances the grid by
@@ -156,7 +166,7 @@ fn unreachable_defaults() -> StreamOptions {
         intensity: 1.0,
         mode: TransferMode::V2,
         window_s: 2.0,
-        latency_frames: 2,
+        latency_frames: 1,
         analysis_window: AnalysisWindow::default(),
         crossfade_s: 0.5,
         body_timeout_s: 1.0,
