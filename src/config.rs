@@ -27,6 +27,8 @@ pub struct Config {
     pub capture: crate::capture::CaptureConfig,
     /// `[[sink]]`: OSC targets, each with its schema.
     pub sink: Vec<crate::sink::SinkConfig>,
+    /// `[monitor]`: the live page (`stream --monitor`).
+    pub monitor: crate::monitor::MonitorConfig,
 }
 
 impl Default for Config {
@@ -40,6 +42,7 @@ impl Default for Config {
             control: Default::default(),
             capture: Default::default(),
             sink: vec![crate::sink::SinkConfig::default()],
+            monitor: Default::default(),
         }
     }
 }
@@ -99,6 +102,7 @@ impl Config {
         self.filter.validate()?;
         self.control.validate()?;
         self.capture.validate()?;
+        self.monitor.validate()?;
         for (i, s) in self.sink.iter().enumerate() {
             s.validate(i)?;
         }

@@ -19,7 +19,7 @@
 //!   `control` and `pipeline`; [`control`]: the OSC control port and keyboard;
 //! - [`settings`]: what every layer's config section shares (the one-key error);
 //!   [`config`] composes the sections;
-//! - [`render`]: previews and plots.
+//! - [`render`]: previews and plots; [`monitor`]: the live page (HTTP + WebSocket).
 
 pub mod capture;
 pub mod cli;
@@ -27,6 +27,7 @@ pub mod config;
 pub mod control;
 pub mod file_limits;
 pub mod formats;
+pub mod monitor;
 pub mod pipeline;
 pub mod post;
 pub mod render;

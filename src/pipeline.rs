@@ -143,6 +143,59 @@ pub struct PipelineOptions {
     pub output_writer: Option<FrameHook>,
     /// Live control commands for the stage.
     pub controls: Option<Receiver<ControlCommand>>,
+    /// Copies of each frame before and after the stage, for an observer (the monitor).
+    pub tap: Option<Tap>,
+}
+
+/// One frame before and after the stage, copied for an observer on another thread (the
+/// monitor page). The observer preallocates them and puts them back after use, so that
+/// copying into one allocates nothing once its buffers have the stream's size.
+#[derive(Debug, Default, Clone)]
+pub struct FramePair {
+    /// The frame as the stage got it (as captured).
+    pub input: Frame,
+    /// The same frame as the stage made it (as sent; the stage's delay d included).
+    pub output: Frame,
+}
+
+/// Where the process thread hands [`FramePair`]s to an observer: it takes an empty pair
+/// from `free` without waiting, fills it, and `try_send`s it on `filled`. When no pair is
+/// free or `filled` is full, the frame is not copied, counted in
+/// `Telemetry::monitor_dropped`: a slow observer gets fewer frames, never slows the stream.
+pub struct Tap {
+    /// Empty pairs to fill (the observer returns each one after use).
+    pub free: Receiver<FramePair>,
+    /// Filled pairs, to the observer (bounded).
+    pub filled: Sender<FramePair>,
+    /// Where a pair that found `filled` full goes back (the sender of `free`).
+    pub recycle: Sender<FramePair>,
+}
+
+impl Tap {
+    /// A free pair with `input` copied in, or `None` (counted in `dropped`) when the
+    /// observer holds every pair.
+    pub fn begin(&self, input: &Frame, dropped: &AtomicU64) -> Option<FramePair> {
+        match self.free.try_recv() {
+            Ok(mut pair) => {
+                pair.input.copy_from(input);
+                Some(pair)
+            }
+            Err(_) => {
+                dropped.fetch_add(1, Relaxed);
+                None
+            }
+        }
+    }
+
+    /// Copies `output` into `pair` and hands it to the observer; when its queue is full
+    /// (or it has gone), the pair goes back to the pool, counted in `dropped`.
+    pub fn finish(&self, mut pair: FramePair, output: &Frame, dropped: &AtomicU64) {
+        pair.output.copy_from(output);
+        if let Err(e) = self.filled.try_send(pair) {
+            dropped.fetch_add(1, Relaxed);
+            let _ = self.recycle.try_send(e.into_inner());
+        }
+    }
 }
 
 /// Why a pipeline ended badly. The message holds the cause's own (not also chained as a
@@ -353,6 +406,7 @@ pub fn run(
     let mut raw_writer = options.raw_writer.take();
     let mut output_writer = options.output_writer.take();
     let controls = options.controls.take();
+    let tap = options.tap.take();
     let flush = Flush {
         frames: latency_frames,
         rate_hz: nominal_rate_hz,
@@ -392,6 +446,7 @@ pub fn run(
                         stage.as_mut(),
                         &proc_rx,
                         controls.as_ref(),
+                        tap.as_ref(),
                         &out,
                         flush,
                         shared,
@@ -532,12 +587,14 @@ fn capture_loop(
 }
 
 /// The process thread: applies the pending control commands and the stage to each frame
-/// from `rx`, keeps the telemetry's style label current, and queues the frame on; after the
+/// from `rx` (copying it before and after into `tap`, if any), keeps the telemetry's
+/// style label current, and queues the frame on; after the
 /// source ended (or was stopped), flushes the stage's delay with empty frames.
 fn process_loop(
     stage: &mut dyn Stage,
     rx: &Receiver<Frame>,
     controls: Option<&Receiver<ControlCommand>>,
+    tap: Option<&Tap>,
     out: &Outlet,
     flush: Flush,
     shared: Shared<'_>,
@@ -566,9 +623,13 @@ fn process_loop(
                 stage.control(&cmd);
             }
         }
+        let pair = tap.and_then(|tap| tap.begin(&frame, &t.monitor_dropped));
         let t0 = Instant::now();
         stage.process(&mut frame);
         t.process_time.record(t0.elapsed());
+        if let (Some(tap), Some(pair)) = (tap, pair) {
+            tap.finish(pair, &frame, &t.monitor_dropped);
+        }
         t.processed.fetch_add(1, Relaxed);
         update_style_label(&frame, &mut last_style, stage, t);
         if !out.push(frame, shared, &t.dropped_process) {
@@ -639,9 +700,14 @@ fn sink_loop(
     pool: &Sender<Frame>,
     t: &Telemetry,
 ) -> Result<(), PipelineError> {
+    let mut published: Option<Instant> = None;
     for frame in rx.iter() {
         for s in sinks.iter_mut() {
             s.send(&frame, skeleton);
+        }
+        if published.is_none_or(|p| p.elapsed() >= TARGETS_EVERY) {
+            publish_targets(sinks, t);
+            published = Some(Instant::now());
         }
         if let Some(c) = frame.captured {
             t.latency.record(c.instant.elapsed());
@@ -653,7 +719,31 @@ fn sink_loop(
         }
         let _ = pool.try_send(frame);
     }
+    publish_targets(sinks, t);
     Ok(())
+}
+
+/// How often the sink thread publishes its per-target counters (`Telemetry::targets`).
+const TARGETS_EVERY: Duration = Duration::from_millis(100);
+
+/// Copies every sink's counters into `Telemetry::targets` (labels only when the list is
+/// new: no allocation after the first time). Skipped when a reader holds the lock.
+fn publish_targets(sinks: &[Box<dyn Sink>], t: &Telemetry) {
+    let Ok(mut targets) = t.targets.try_lock() else {
+        return;
+    };
+    if targets.len() != sinks.len() {
+        targets.clear();
+        targets.extend(sinks.iter().map(|s| crate::telemetry::TargetCounters {
+            label: s.label(),
+            ..Default::default()
+        }));
+    }
+    for (slot, s) in targets.iter_mut().zip(sinks) {
+        let st = s.stats();
+        (slot.frames, slot.datagrams, slot.bytes) = (st.frames, st.datagrams, st.bytes);
+        (slot.send_errors, slot.rate_limited) = (st.send_errors, st.rate_limited);
+    }
 }
 
 /// Prints the status line on stderr every `interval` (`None`: never; in place on a
@@ -923,6 +1013,56 @@ mod tests {
         assert!(summary.interrupted);
         assert!(t.elapsed() < Duration::from_secs(2));
         assert!(summary.telemetry.sent >= 3, "{:?}", summary.telemetry);
+    }
+
+    #[test]
+    fn a_tap_gets_each_frame_before_and_after_the_stage_and_never_holds_it_up() {
+        let (free_tx, free_rx) = bounded::<FramePair>(3);
+        let (filled_tx, filled_rx) = bounded::<FramePair>(3);
+        for _ in 0..3 {
+            free_tx.send(FramePair::default()).unwrap();
+        }
+        let tap = Tap {
+            free: free_rx,
+            filled: filled_tx,
+            recycle: free_tx,
+        };
+        let src = ReplaySource::new(
+            clip(40),
+            ReplayOptions {
+                speed: 0.0,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        // The observer never gives a pair back: three frames reach it, the rest are counted.
+        let summary = run(
+            Box::new(src),
+            Box::new(Delay {
+                d: 2,
+                line: Default::default(),
+            }),
+            vec![],
+            PipelineOptions {
+                queue_frames: 4,
+                tap: Some(tap),
+                ..Default::default()
+            },
+            Arc::new(AtomicBool::new(false)),
+            Arc::new(Telemetry::new()),
+        )
+        .unwrap();
+        let t = summary.telemetry;
+        assert_eq!((t.sent, t.monitor_dropped), (42, 39), "{t:?}");
+        let pairs: Vec<FramePair> = filled_rx.try_iter().collect();
+        assert_eq!(pairs.len(), 3);
+        // Frame 2: the input's own body in, the body of frame 0 out (the stage's delay).
+        let x = |f: &Frame| f.bodies.first().map(|b| b.joints[0].position.x);
+        assert_eq!(
+            (x(&pairs[2].input), x(&pairs[2].output)),
+            (Some(2.0), Some(0.0))
+        );
+        assert_eq!(x(&pairs[0].output), None);
     }
 
     #[test]

@@ -173,6 +173,33 @@ pub struct Telemetry {
     /// The style in effect ("angry 1.00", "neutral"), updated by the process thread when
     /// it changes (rarely; the lock is never held across I/O).
     pub style_label: std::sync::Mutex<String>,
+    /// The style pairs the stage chose for the input (engine v2's nearest training
+    /// actions, e.g. "walk, walk-left"), for the status; empty until a stage reports
+    /// them (the monitor page shows it when it is not empty).
+    pub pairs: std::sync::Mutex<String>,
+    /// Frames not handed to the monitor page because it still held every buffer or its
+    /// queue was full (a slow page gets fewer frames; the stream never waits for it).
+    pub monitor_dropped: AtomicU64,
+    /// Per target, in the order of the sinks: its label and counters as the sink thread
+    /// last published them (about every 100 ms, and at the end). Held only to copy.
+    pub targets: std::sync::Mutex<Vec<TargetCounters>>,
+}
+
+/// One target's counters, as the sink thread publishes them for live views.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct TargetCounters {
+    /// The sink's label ("127.0.0.1:9000 moodcast").
+    pub label: String,
+    /// Frames handed to the sink.
+    pub frames: u64,
+    /// Datagrams sent without error.
+    pub datagrams: u64,
+    /// Bytes sent.
+    pub bytes: u64,
+    /// Send errors (nobody listening, ...).
+    pub send_errors: u64,
+    /// Frames skipped by the sink's rate limit.
+    pub rate_limited: u64,
 }
 
 impl Telemetry {
@@ -193,6 +220,16 @@ impl Telemetry {
             .lock()
             .map(|s| s.clone())
             .unwrap_or_default()
+    }
+
+    /// The chosen pairs for the status (empty: none reported).
+    pub fn pairs(&self) -> String {
+        self.pairs.lock().map(|s| s.clone()).unwrap_or_default()
+    }
+
+    /// The per-target counters last published.
+    pub fn targets(&self) -> Vec<TargetCounters> {
+        self.targets.lock().map(|v| v.clone()).unwrap_or_default()
     }
 
     /// A snapshot of every counter.
@@ -216,6 +253,7 @@ impl Telemetry {
             control_malformed: self.control_malformed.load(Relaxed),
             control_rejected: self.control_rejected.load(Relaxed),
             control_dropped: self.control_dropped.load(Relaxed),
+            monitor_dropped: self.monitor_dropped.load(Relaxed),
             latency: self.latency.summary(),
             process_time: self.process_time.summary(),
         }
@@ -243,6 +281,7 @@ pub struct TelemetrySnapshot {
     pub control_malformed: u64,
     pub control_rejected: u64,
     pub control_dropped: u64,
+    pub monitor_dropped: u64,
     pub latency: LatencySummary,
     pub process_time: LatencySummary,
 }

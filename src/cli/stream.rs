@@ -28,7 +28,13 @@ use std::time::Duration;
 ///   oscsend localhost 9100 /moodcast/intensity f 0.5
 ///   oscsend localhost 9100 /moodcast/bypass i 1
 /// `--emotion neutral` is a plain pass-through (no delay, no live control) unless
-/// --control-port is given, which starts the stage unstyled, ready to switch.
+/// --control-port or --monitor is given, which starts the stage unstyled, ready to switch.
+///
+/// --monitor serves a live page on http://127.0.0.1:8090/ (or [HOST:]PORT): input and
+/// output skeletons side by side (front and side views), the status (fps, bodies, drops,
+/// latency, style, per-target counts) and buttons for every style, the intensity and
+/// bypass, which act exactly like the OSC control port. Only pages of its own origin may
+/// steer it; a slow page gets fewer frames, never slows the stream.
 ///
 /// Examples:
 ///   moodcast stream
@@ -36,6 +42,7 @@ use std::time::Duration;
 ///   moodcast stream --source walk.bvh --loop --emotion sad
 ///   moodcast stream --source kinect --emotion happy --osc 127.0.0.1:39539,vmc
 ///   moodcast stream --emotion neutral --control-port 9100 --source kinect
+///   moodcast stream --loop --monitor          (then open http://127.0.0.1:8090/)
 ///   moodcast stream --speed 0 --emotion angry --out stylized.mcr --stats-json stats.json
 #[derive(Debug, Default, clap::Args)]
 #[command(verbatim_doc_comment, allow_negative_numbers = true)]
@@ -103,6 +110,10 @@ pub struct StreamArgs {
     /// Given with --emotion neutral, starts the stage unstyled, ready to switch [control.port].
     #[arg(long, value_name = "PORT")]
     pub control_port: Option<u16>,
+    /// Serve the live page on [HOST:]PORT (alone: [monitor] bind and port, default
+    /// 127.0.0.1:8090); HOST an IP address, 127.0.0.1 = this machine only [monitor.enabled].
+    #[arg(long, value_name = "[HOST:]PORT", num_args = 0..=1, default_missing_value = "")]
+    pub monitor: Option<String>,
     /// No status line on stderr.
     #[arg(long)]
     pub no_status: bool,
@@ -160,6 +171,13 @@ pub fn effective_config(args: &StreamArgs, config: &Config) -> anyhow::Result<Co
     }
     if let Some(p) = args.control_port {
         c.control.port = p;
+    }
+    match args.monitor.as_deref() {
+        None => {}
+        Some("") => c.monitor.enabled = true,
+        Some(v) => c.monitor.apply_flag(v).map_err(|e| {
+            anyhow::anyhow!("{}: found {}, expected {}", e.key, e.found, e.expected)
+        })?,
     }
     check_flags(&c)?;
     Ok(c)
@@ -242,6 +260,8 @@ pub fn build_style_stage(
 /// bounded queue. Dropping it stops the port and restores the terminal.
 pub struct LiveControls {
     pub receiver: Option<crossbeam_channel::Receiver<crate::pipeline::ControlCommand>>,
+    /// What the OSC port and keyboard send through, for the monitor page to share.
+    pub page: Option<crate::monitor::PageControls>,
     _port: Option<crate::control::ControlPort>,
     _keyboard: Option<crate::control::Keyboard>,
 }
@@ -258,6 +278,7 @@ pub fn start_controls(
     let Some(library) = library else {
         return LiveControls {
             receiver: None,
+            page: None,
             _port: None,
             _keyboard: None,
         };
@@ -267,8 +288,13 @@ pub fn start_controls(
         tx,
         Arc::new(ControlState::new(config.style.intensity)),
         telemetry.clone(),
-        Some(library),
+        Some(library.clone()),
     );
+    let page = crate::monitor::PageControls {
+        sink: sink.clone(),
+        policy: config.control.style_policy(),
+        library,
+    };
     let port = if config.control.port == 0 {
         None
     } else {
@@ -289,9 +315,42 @@ pub fn start_controls(
     let keyboard = Keyboard::start(key_styles(&config.style.emotion), sink);
     LiveControls {
         receiver: Some(rx),
+        page: Some(page),
         _port: port,
         _keyboard: keyboard,
     }
+}
+
+/// Starts the live page when `[monitor]` is enabled (`--monitor`): it steers the stage
+/// through the same commands as the control port. A port that cannot be bound is an
+/// error (the page was asked for): the message says which port and what to do.
+pub fn start_monitor(
+    config: &Config,
+    source: &dyn crate::capture::Source,
+    stage: &dyn Stage,
+    telemetry: &Arc<Telemetry>,
+    controls: &LiveControls,
+) -> anyhow::Result<Option<crate::monitor::Monitor>> {
+    use crate::monitor::{Monitor, MonitorSetup, page_styles};
+    if !config.monitor.enabled {
+        return Ok(None);
+    }
+    let rate = source.nominal_rate_hz();
+    let setup = MonitorSetup {
+        skeleton: source.skeleton(),
+        telemetry: telemetry.clone(),
+        source: source.describe(),
+        delay_ms: if rate > 0.0 {
+            stage.latency_frames() as f64 * 1e3 / rate
+        } else {
+            0.0
+        },
+        styles: page_styles(),
+        controls: controls.page.clone(),
+    };
+    let monitor = Monitor::start(&config.monitor, setup)?;
+    eprintln!("monitor: {} (open it in a browser)", monitor.url());
+    Ok(Some(monitor))
 }
 
 /// Keeps copies of the frames of the first `limit_us` of a stream, for `--preview`.
@@ -430,9 +489,16 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
         &skeleton,
         source.nominal_rate_hz(),
         &telemetry,
-        args.control_port.is_some_and(|p| p != 0),
+        args.control_port.is_some_and(|p| p != 0) || config.monitor.enabled,
     )?;
     let controls = start_controls(&config, library, &telemetry);
+    let mut monitor = start_monitor(
+        &config,
+        source.as_ref(),
+        stage.as_ref(),
+        &telemetry,
+        &controls,
+    )?;
     let sinks = sink::build_all(&config.sink)?;
     let (mut output, out_status) = match &args.out {
         Some(p) => {
@@ -490,10 +556,12 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
             output_writer: output,
             raw_writer: raw,
             controls: controls.receiver.clone(),
+            tap: monitor.as_mut().and_then(crate::monitor::Monitor::take_tap),
         },
         stop,
         telemetry,
     )?;
+    drop(monitor);
     drop(controls);
     eprintln!("{}", summary.report());
     if let Some(c) = &source_counters {
