@@ -365,3 +365,46 @@ struct MonitorStatus {
     refused: u64,
     malformed: u64,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::skeleton::Skeleton;
+    use std::sync::Arc;
+
+    fn hub() -> Hub {
+        let setup = MonitorSetup {
+            skeleton: Skeleton::kinect_v2_arc(),
+            telemetry: Arc::new(Telemetry::new()),
+            source: "test".into(),
+            delay_ms: 133.0,
+            styles: super::super::page_styles(),
+            controls: None,
+        };
+        Hub::new(setup, 8090, 2)
+    }
+
+    #[test]
+    fn the_status_shows_pairs_only_when_the_stage_reports_them() {
+        let hub = hub();
+        let mut rate = RateWindow::default();
+        let s: serde_json::Value = serde_json::from_str(&hub.build_status(&mut rate)).unwrap();
+        assert!(s["pairs"].is_null(), "{s}");
+        assert_eq!(s["delay_ms"], 133.0);
+        *hub.setup.telemetry.pairs.lock().unwrap() = "walk, walk-left".into();
+        let s: serde_json::Value = serde_json::from_str(&hub.build_status(&mut rate)).unwrap();
+        assert_eq!(s["pairs"], "walk, walk-left", "{s}");
+    }
+
+    #[test]
+    fn pages_are_bounded_and_controls_need_a_controllable_stage() {
+        let hub = hub();
+        let a = hub.open_page().unwrap();
+        let _b = hub.open_page().unwrap();
+        assert!(hub.open_page().is_none(), "max_pages is 2");
+        hub.close_page(a.id);
+        assert!(hub.open_page().is_some());
+        let e = hub.control(br#"{"emotion":"sad"}"#).unwrap_err();
+        assert!(e.contains("no live controls"), "{e}");
+    }
+}

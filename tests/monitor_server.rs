@@ -1,0 +1,187 @@
+//! The monitor's server without a browser, against the real `moodcast stream --monitor`:
+//! a WebSocket opened with a foreign Origin (or none) is refused and one from the page's
+//! own origin is accepted; a POST from elsewhere cannot steer the stream, nor a request
+//! under a DNS name (rebinding); malformed control messages are counted and dropped;
+//! pages that never read their socket do not slow the stream or make it drop frames.
+
+mod browser_support;
+mod monitor_support;
+
+use browser_support::http;
+use monitor_support::{Receiver, Stream};
+use std::io::{Read, Write};
+use std::net::TcpStream;
+use std::time::{Duration, Instant};
+
+fn fixture() -> String {
+    moodcast::testdata::fixtures()
+        .join("kinect-v2/Ges01_wavehand.csv")
+        .display()
+        .to_string()
+}
+
+/// A WebSocket upgrade request's status line and the socket, with `origin` (if any).
+fn upgrade(port: u16, origin: Option<&str>) -> (String, TcpStream) {
+    upgrade_on(
+        TcpStream::connect(("127.0.0.1", port)).unwrap(),
+        port,
+        origin,
+    )
+}
+
+/// A connection whose receive buffer is as small as the kernel allows, as a page that
+/// stopped reading soon has.
+fn tiny_buffer_connection(port: u16) -> TcpStream {
+    let s = socket2::Socket::new(socket2::Domain::IPV4, socket2::Type::STREAM, None).unwrap();
+    s.set_recv_buffer_size(1024).unwrap();
+    let addr: std::net::SocketAddr = ([127, 0, 0, 1], port).into();
+    s.connect(&addr.into()).unwrap();
+    s.into()
+}
+
+fn upgrade_on(mut s: TcpStream, port: u16, origin: Option<&str>) -> (String, TcpStream) {
+    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let origin = origin
+        .map(|o| format!("Origin: {o}\r\n"))
+        .unwrap_or_default();
+    write!(
+        s,
+        "GET /ws HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n{origin}\r\n"
+    )
+    .unwrap();
+    let mut head = Vec::new();
+    let mut byte = [0u8; 1];
+    while !head.ends_with(b"\r\n\r\n") && s.read(&mut byte).unwrap_or(0) == 1 {
+        head.push(byte[0]);
+    }
+    let text = String::from_utf8_lossy(&head).into_owned();
+    (text.lines().next().unwrap_or("").to_string(), s)
+}
+
+#[test]
+fn a_websocket_with_a_foreign_origin_is_refused() {
+    let rx = Receiver::start();
+    let stream = Stream::start(&["--source", &fixture(), "--loop"], &rx);
+    let port = stream.port;
+    for origin in [
+        Some("http://evil.example"),
+        Some("http://localhost:1"),
+        Some("null"),
+        None,
+    ] {
+        let (status, _) = upgrade(port, origin);
+        assert!(status.contains(" 403 "), "{origin:?}: {status}");
+    }
+    std::thread::sleep(Duration::from_millis(400));
+    // The page's own origin gets the upgrade (RFC 6455's sample key and accept value)
+    // and the hello.
+    let own = format!("http://127.0.0.1:{port}");
+    let (status, mut s) = upgrade(port, Some(&own));
+    assert!(status.contains(" 101 "), "{status}");
+    let mut first = [0u8; 2];
+    s.read_exact(&mut first).unwrap();
+    assert_eq!(first[0], 0x81, "a final text frame (the hello) first");
+    let refused = stream.status()["monitor"]["refused"].as_u64().unwrap();
+    assert!(refused >= 4, "{refused}");
+    drop(s);
+    stream.interrupt();
+}
+
+#[test]
+fn only_the_page_itself_can_steer_and_malformed_messages_are_counted() {
+    let rx = Receiver::start();
+    let stream = Stream::start(&["--source", &fixture(), "--loop"], &rx);
+    let port = stream.port;
+    let own = format!("http://127.0.0.1:{port}");
+    let post = |origin: &str, body: &str| {
+        http(port, "POST", "/control", &[("Origin", origin)], body).unwrap()
+    };
+    let (code, body) = post("http://evil.example", r#"{"emotion":"sad"}"#);
+    assert_eq!(code, 403, "{body}");
+    let (code, _) = http(port, "POST", "/control", &[], r#"{"emotion":"sad"}"#).unwrap();
+    assert_eq!(code, 403, "no Origin at all");
+    // A DNS-rebinding page: the right origin for its own name, but not an IP address.
+    let (code, _) = http(
+        port,
+        "GET",
+        "/status.json",
+        &[("Host", &format!("evil.example:{port}"))],
+        "",
+    )
+    .unwrap();
+    assert_eq!(code, 403);
+    // Malformed, invalid (as the OSC port judges), unknown: dropped and counted.
+    for bad in [
+        "sad",
+        r#"{"intensity":2.5}"#,
+        r#"{"emotion":"../../etc/passwd"}"#,
+        r#"{"volume":1}"#,
+    ] {
+        let (code, body) = post(&own, bad);
+        assert_eq!(code, 400, "{bad}: {body}");
+        assert!(body.contains("\"ok\":false"), "{body}");
+    }
+    std::thread::sleep(Duration::from_millis(600));
+    let s = stream.status();
+    assert_eq!(s["monitor"]["malformed"], 3, "{s}");
+    assert_eq!(
+        s["control"]["rejected"], 1,
+        "the path is refused by the style policy: {s}"
+    );
+    assert_eq!(s["control"]["malformed"], 3, "{s}");
+    assert!(!s["style"].as_str().unwrap().starts_with("sad"), "{s}");
+    let (code, body) = post(&own, r#"{"intensity":0.5}"#);
+    assert_eq!(code, 200, "{body}");
+    std::thread::sleep(Duration::from_millis(600));
+    let s = stream.status();
+    assert_eq!(s["intensity"], 0.5, "{s}");
+    assert_eq!(s["control"]["applied"], 1, "{s}");
+    stream.interrupt();
+}
+
+#[test]
+fn pages_that_never_read_do_not_slow_the_stream() {
+    let rx = Receiver::start();
+    let osc_port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let stream = Stream::start(&["--source", &format!("osc:{osc_port}")], &rx);
+    let sender = monitor_support::CrowdSender::start(osc_port, 6);
+    std::thread::sleep(Duration::from_secs(1));
+    let t0 = Instant::now();
+    std::thread::sleep(Duration::from_secs(3));
+    let t1 = Instant::now();
+    let before = rx.frames_between(t0, t1);
+    // Eight pages that upgrade and then never read a byte.
+    let own = format!("http://127.0.0.1:{}", stream.port);
+    let stalled: Vec<_> = (0..8)
+        .map(|_| {
+            let conn = tiny_buffer_connection(stream.port);
+            let (status, s) = upgrade_on(conn, stream.port, Some(&own));
+            assert!(status.contains(" 101 "), "{status}");
+            s
+        })
+        .collect();
+    std::thread::sleep(Duration::from_secs(4));
+    let t2 = Instant::now();
+    std::thread::sleep(Duration::from_secs(3));
+    let t3 = Instant::now();
+    let during = rx.frames_between(t2, t3);
+    let s = stream.status();
+    assert_eq!(s["monitor"]["pages"], 8, "{s}");
+    let skipped = s["monitor"]["skipped"].as_u64().unwrap();
+    assert!(skipped > 0, "stalled pages must skip frames: {s}");
+    drop(stalled);
+    sender.stop();
+    let summary = stream.interrupt();
+    let t = &summary["telemetry"];
+    assert_eq!(t["dropped_capture"], 0, "{summary}");
+    assert_eq!(t["dropped_process"], 0, "{summary}");
+    let (fb, fd) = (before as f64 / 3.0, during as f64 / 3.0);
+    eprintln!(
+        "stream: {fb:.1} frames/s without pages, {fd:.1} with 8 stalled pages; {skipped} frames skipped by them"
+    );
+    assert!((fd - fb).abs() <= 1.5, "{fb} -> {fd} frames/s");
+}
