@@ -161,6 +161,35 @@ fn clicking_sad_makes_the_stream_sad_within_a_second() {
     assert_eq!(summary["telemetry"]["control_applied"], 1, "{summary}");
 }
 
+/// CPU time (clock ticks) of process `pid`'s threads whose name starts with
+/// `moodcast-monito` (the monitor's: Linux keeps 15 characters of a thread's name), and
+/// of all its threads; its resident memory, kB. `None` off Linux.
+fn cpu_and_memory(pid: u32) -> Option<(u64, u64, u64)> {
+    let (mut monitor, mut all) = (0, 0);
+    for task in std::fs::read_dir(format!("/proc/{pid}/task")).ok()? {
+        let dir = task.ok()?.path();
+        let comm = std::fs::read_to_string(dir.join("comm")).unwrap_or_default();
+        let stat = std::fs::read_to_string(dir.join("stat")).unwrap_or_default();
+        // Fields after the `(comm)`: utime and stime are the 12th and 13th.
+        let rest = stat.rsplit_once(')').map(|(_, r)| r).unwrap_or("");
+        let f: Vec<u64> = rest
+            .split_whitespace()
+            .filter_map(|v| v.parse().ok())
+            .collect();
+        let ticks = f.get(10).copied().unwrap_or(0) + f.get(11).copied().unwrap_or(0);
+        all += ticks;
+        if comm.starts_with("moodcast-monito") {
+            monitor += ticks;
+        }
+    }
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let rss = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.split_whitespace().next()?.parse().ok())?;
+    Some((monitor, all, rss))
+}
+
 /// Frames the current page has received.
 fn page_frames(browser: &Browser) -> u64 {
     browser
@@ -213,7 +242,16 @@ fn six_bodies_reach_the_page_at_25_fps_and_pages_never_slow_the_stream() {
     let stream = Stream::start(&["--source", &format!("osc:{osc_port}")], &rx);
     let sender = CrowdSender::start(osc_port, 6);
     std::thread::sleep(Duration::from_secs(2));
+    let (c0, t0) = (cpu_and_memory(stream.child.id()), Instant::now());
     let mut windows = vec![measure("no page", &rx, &stream, || {})];
+    if let (Some((m0, a0, _)), Some((m1, a1, rss))) = (c0, cpu_and_memory(stream.child.id())) {
+        let secs = t0.elapsed().as_secs_f64();
+        eprintln!(
+            "with no page and six bodies: the monitor's threads used {:.1} % of a core, the whole process {:.1} %; resident memory {rss} kB",
+            (m1 - m0) as f64 / secs,
+            (a1 - a0) as f64 / secs
+        );
+    }
     let url = stream.url();
     browser.goto(&url);
     wait_ready(&browser, 5);
@@ -246,8 +284,18 @@ fn six_bodies_reach_the_page_at_25_fps_and_pages_never_slow_the_stream() {
     }));
     wait_ready(&browser, 5);
     let (f0, t0) = (page_frames(&browser), Instant::now());
+    let cpu0 = cpu_and_memory(stream.child.id());
     windows.push(measure("20 pages", &rx, &stream, || {}));
     let fps20 = (page_frames(&browser) - f0) as f64 / t0.elapsed().as_secs_f64();
+    if let (Some((m0, a0, _)), Some((m1, a1, rss))) = (cpu0, cpu_and_memory(stream.child.id())) {
+        // Clock ticks are 1/100 s on Linux: ticks per second of wall time = % of a core.
+        let secs = t0.elapsed().as_secs_f64();
+        eprintln!(
+            "with 20 pages and six bodies: the monitor's threads used {:.1} % of a core, the whole process {:.1} %; resident memory {rss} kB",
+            (m1 - m0) as f64 / secs,
+            (a1 - a0) as f64 / secs
+        );
+    }
     let status = stream.status();
     eprintln!(
         "with 20 pages open, the newest received {fps20:.1} frames/s; {}",

@@ -25,7 +25,7 @@ pub struct MonitorCounters {
     pub pages: AtomicU64,
     /// Pages that ever connected.
     pub pages_total: AtomicU64,
-    /// Frames encoded for the pages.
+    /// Frames encoded for the pages (none while no page is open).
     pub frames: AtomicU64,
     /// Frames a page skipped because its queue or socket was full (summed over pages).
     pub frames_skipped: AtomicU64,
@@ -133,8 +133,8 @@ impl Hub {
             .unwrap_or_else(|_| "{}".into())
     }
 
-    /// The frame thread: until `stop`, encodes each filled pair from `filled` once, puts
-    /// the pair back on `free`, and offers the message to every page (never waiting:
+    /// The frame thread: until `stop`, encodes each filled pair from `filled` once (when
+    /// a page is open), puts the pair back on `free`, and offers the message to every page (never waiting:
     /// a page whose queue is full skips it); every [`STATUS_EVERY`], the status too.
     pub fn run_frames(
         &self,
@@ -148,6 +148,10 @@ impl Hub {
         let mut last_status: Option<Instant> = None;
         while !stop.load(Relaxed) {
             match filled.recv_timeout(Duration::from_millis(50)) {
+                // Nobody watching: the pair goes straight back.
+                Ok(pair) if self.counters.pages.load(Relaxed) == 0 => {
+                    let _ = free.try_send(pair);
+                }
                 Ok(pair) => {
                     buf.clear();
                     message::encode_frame(&pair, joints, &mut buf);

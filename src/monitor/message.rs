@@ -320,4 +320,26 @@ mod tests {
         assert_eq!(colors.parts[2], css(left_arm));
         assert_eq!(css(theme::Rgb(214, 39, 40)), "#d62728");
     }
+
+    proptest::proptest! {
+        /// Any bytes, and any one-key object of the three keys with any JSON scalar: a
+        /// command whose intensity is in 0..=2 and whose emotion is a name, or a reason.
+        #[test]
+        fn any_message_gives_a_valid_command_or_a_reason(
+            bytes in proptest::collection::vec(proptest::num::u8::ANY, 0..300),
+            key in proptest::sample::select(vec!["emotion", "intensity", "bypass", "x"]),
+            number in proptest::num::f64::ANY,
+            text in ".{0,20}",
+        ) {
+            let check = |r: Result<ControlCommand, PageMalformed>| match r {
+                Ok(ControlCommand::Intensity(a)) => assert!((0.0..=2.0).contains(&a), "{a}"),
+                Ok(ControlCommand::Emotion(e)) => assert!(!e.trim().is_empty()),
+                Ok(ControlCommand::Bypass(_)) => {}
+                Err(e) => assert!(!e.to_string().is_empty()),
+            };
+            check(parse_control(&bytes));
+            check(parse_control(serde_json::json!({ key: number }).to_string().as_bytes()));
+            check(parse_control(serde_json::json!({ key: text }).to_string().as_bytes()));
+        }
+    }
 }
