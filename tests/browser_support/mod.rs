@@ -11,10 +11,12 @@ use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// The first of `names` found as an absolute path or on `PATH`.
+/// The path in `env` if set (when it exists), else the first of `names` found as an
+/// absolute path or on `PATH`.
 fn find(env: &str, names: &[&str]) -> Option<PathBuf> {
     if let Ok(p) = std::env::var(env) {
-        return Some(PathBuf::from(p));
+        let p = PathBuf::from(p);
+        return p.exists().then_some(p);
     }
     for name in names {
         let direct = PathBuf::from(name);
