@@ -485,7 +485,7 @@ impl StreamStage {
     /// changed; the label's buffer is reused).
     fn report_pairs(&self) {
         let Some(t) = &self.telemetry else { return };
-        let Ok(mut label) = t.pairs_label.try_lock() else {
+        let Ok(mut label) = t.pairs.try_lock() else {
             return;
         };
         use std::fmt::Write;

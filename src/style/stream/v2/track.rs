@@ -136,7 +136,6 @@ pub struct V2Track {
     pub(super) mean: Vec<DQuat>,
     pub(super) reference: Vec<DQuat>,
     reref_next: usize,
-    reref_tick: usize,
     /// Per channel: the deviation ring and its lagged sums.
     pub(super) rings: Vec<Ring>,
     pub(super) lags: Vec<LagSums>,
@@ -187,9 +186,6 @@ pub struct V2Track {
     pub(super) cadence_spec: Vec<realfft::num_complex::Complex64>,
 }
 
-/// Samples between two checks of a segment's deviation reference (one segment a check).
-const REREFERENCE_EVERY: usize = 1;
-
 /// Bins of the live descriptor (a Hann window of `n` samples).
 pub fn descriptor_bins(n: usize) -> usize {
     n / 2 + 1
@@ -228,7 +224,6 @@ impl V2Track {
             mean: vec![DQuat::IDENTITY; segs],
             reference: vec![DQuat::IDENTITY; segs],
             reref_next: 0,
-            reref_tick: 0,
             rings: (0..channels).map(|_| Ring::new(n)).collect(),
             lags: vec![LagSums::default(); channels],
             lag_refresh: 0,
@@ -461,11 +456,6 @@ impl V2Track {
     /// moved more than [`REREFERENCE_RAD`] from their reference (one segment per sample,
     /// in turn), and recomputes its matrix sum exactly (no drift).
     fn rereference_one(&mut self, lay: &V2Layout) {
-        // Every REREFERENCE_EVERY samples (the means move slowly).
-        self.reref_tick = self.reref_tick.wrapping_add(1);
-        if self.reref_tick % REREFERENCE_EVERY != 0 {
-            return;
-        }
         let Some(&s) = lay
             .styled_segments
             .get(self.reref_next % lay.styled_segments.len().max(1))
