@@ -312,6 +312,12 @@ impl Summary {
                 t.frames_with_bad_joints,
             ));
         }
+        if t.v2_pair_changes + t.bodies_restarted + t.v2_passthrough_body_frames > 0 {
+            s.push_str(&format!(
+                "\nengine v2: {} changes of a body's pairs (cross-faded), {} bodies restarted (bone lengths jumped), {} body-frames passed through (hips not tracked)",
+                t.v2_pair_changes, t.bodies_restarted, t.v2_passthrough_body_frames,
+            ));
+        }
         if t.control_applied + t.control_malformed + t.control_rejected + t.control_dropped > 0 {
             s.push_str(&format!(
                 "\ncontrol: {} commands applied, {} malformed datagrams dropped, {} rejected, {} dropped (queue full)",

@@ -175,16 +175,23 @@ pub fn hold_contacts(frames: &mut [Vec<DVec3>], leg: &Leg, contact: &[bool]) -> 
         let Some((w, pin)) = best else {
             continue;
         };
-        let target = f[leg.ankle].lerp(pin, w);
-        let (knee, ankle) = two_bone_ik(f[leg.hip], f[leg.knee], f[leg.ankle], target);
-        let shift = ankle - f[leg.ankle];
-        f[leg.knee] = knee;
-        f[leg.ankle] = ankle;
-        for &u in &leg.below_ankle {
-            f[u] += shift;
-        }
+        pull_ankle(f, leg, pin, w);
     }
     runs.len()
+}
+
+/// Moves the ankle of `leg` in the joint positions `p` the fraction `w` of the way to
+/// `pin` by two-bone IK (hip fixed, the knee bending as it did), the joints below the
+/// ankle moved with it.
+pub fn pull_ankle(p: &mut [DVec3], leg: &Leg, pin: DVec3, w: f64) {
+    let target = p[leg.ankle].lerp(pin, w);
+    let (knee, ankle) = two_bone_ik(p[leg.hip], p[leg.knee], p[leg.ankle], target);
+    let shift = ankle - p[leg.ankle];
+    p[leg.knee] = knee;
+    p[leg.ankle] = ankle;
+    for &u in &leg.below_ankle {
+        p[u] += shift;
+    }
 }
 
 /// The median horizontal ankle speed (m/s) over the frames marked in `contact`, from

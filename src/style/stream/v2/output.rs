@@ -5,7 +5,7 @@
 use super::V2Layout;
 use super::track::V2Track;
 use crate::skeleton::Joint;
-use crate::style::rotations::feet::{CONTACT_HEIGHT_M, CONTACT_SPEED_M_S, two_bone_ik};
+use crate::style::rotations::feet::{CONTACT_HEIGHT_M, CONTACT_SPEED_M_S, pull_ankle};
 use crate::style::rotations::pose::{exp, log, pelvis_of, place_joints};
 use crate::style::stream::body::PREDICTOR_REFIT;
 use crate::style::stream::predict::{AR_ORDER, at};
@@ -230,15 +230,7 @@ impl V2Track {
                 }
                 1.0 - state.since_off as f64 / (FOOT_BLEND_SAMPLES + 1) as f64
             };
-            let p = &mut self.positions;
-            let target = p[leg.ankle].lerp(state.pin, w);
-            let (knee, ankle) = two_bone_ik(p[leg.hip], p[leg.knee], p[leg.ankle], target);
-            let shift = ankle - p[leg.ankle];
-            p[leg.knee] = knee;
-            p[leg.ankle] = ankle;
-            for &u in &leg.below_ankle {
-                p[u] += shift;
-            }
+            pull_ankle(&mut self.positions, leg, state.pin, w);
         }
     }
 }
