@@ -1,9 +1,9 @@
 //! The face follows the style's cross-fade, as a VMC receiver sees it (python-osc), and a
 //! first run's live switch works as the README says: `stream --emotion Angry` (any case)
 //! with the control port on, `oscsend` (liblo, the command the help suggests) switches to
-//! sad; the Angry and Sorrow blendshapes cross-fade over `--crossfade` with no step
-//! (Sorrow over the second half of the fade: a frame names only its strongest style), and
-//! the summary (`--stats-json`) reports the style in effect at the end.
+//! sad; the Angry and Sorrow blendshapes cross-fade over `--crossfade` with no step, both
+//! through the whole fade (the frame names both styles of the stage's mix), and the
+//! summary (`--stats-json`) reports the style in effect at the end.
 
 mod avatars_support;
 mod osc_support;
@@ -99,15 +99,15 @@ fn angry_to_sad_cross_fades_both_blendshapes() {
     );
     assert!((first.1 - 1.0).abs() < 1e-6 && first.2 == 0.0, "{first:?}");
     assert!(last.1 == 0.0 && (last.2 - 1.0).abs() < 1e-6, "{last:?}");
-    // The fade moves 1 per second; the face at most twice that (see vmc's FaceFade),
-    // never a step.
-    assert!(worst_rate < 2.05, "{worst_rate} per second");
+    // The fade moves each coefficient 1 per second, and so does each blendshape.
+    assert!(worst_rate < 1.1, "{worst_rate} per second");
     assert!(
         step_angry < 0.15 && step_sorrow < 0.15,
         "{step_angry} {step_sorrow}"
     );
+    // The whole 1 s fade (30 frames at 30 fps, fewer where the recording drops one).
     assert!(
-        fading >= 10,
+        fading >= 20,
         "both blendshapes are on through the fade: {fading}"
     );
     assert_eq!((angry_rises, sorrow_falls), (0, 0), "one way each");

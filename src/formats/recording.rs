@@ -599,6 +599,7 @@ fn frame_of(f: FrameIn, n: usize) -> Result<Frame, String> {
         style: StyleTag {
             emotion: f.style.emotion.map(Arc::from),
             intensity: f.style.intensity.map_or(f32::NAN, |i| i as f32),
+            fading: None,
         },
     })
 }
@@ -635,6 +636,7 @@ mod tests {
                 style: StyleTag {
                     emotion: (i > 1).then(|| Arc::from("angry \"ü\"")),
                     intensity: 0.1 * i as f32,
+                    fading: None,
                 },
             })
             .collect()
@@ -811,7 +813,7 @@ mod tests {
                 seq,
                 bodies: vec![Body { id: u32::MAX, joints }],
                 captured: None,
-                style: StyleTag { emotion: Some(Arc::from("\u{1F600}\n\"")), intensity: conf[0] },
+                style: StyleTag { emotion: Some(Arc::from("\u{1F600}\n\"")), intensity: conf[0], fading: None },
             };
             let bytes = write(&header, std::slice::from_ref(&frame));
             let (_, clip, _) = parse(&bytes, "p.mcr").unwrap();

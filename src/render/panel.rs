@@ -125,6 +125,7 @@ mod tests {
         clip.frames[1].style = StyleTag {
             emotion: Some(Arc::from("angry")),
             intensity: 1.0,
+            fading: None,
         };
         let p = Panel::new(&clip);
         assert_eq!(p.style_at(0), "neutral");
@@ -133,6 +134,7 @@ mod tests {
         clip.frames[0].style = StyleTag {
             emotion: Some(Arc::from("angry")),
             intensity: 0.5,
+            fading: None,
         };
         assert_eq!(Panel::new(&clip).style_summary(), "angry 0.5-1.0");
         let k = Clip {

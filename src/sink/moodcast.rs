@@ -216,6 +216,7 @@ mod tests {
             style: StyleTag {
                 emotion: Some("angry".into()),
                 intensity: 0.75,
+                fading: None,
             },
         };
         frame.bodies[1].joints[4].position.x = f64::NAN;

@@ -11,7 +11,7 @@
 //! | `/VMC/Ext/T` | `f time` | seconds since the session start |
 //! | `/VMC/Ext/Root/Pos` | `s "root", f px py pz, f qx qy qz qw` | the avatar root: the performer's floor position relative to where the body was first seen (`root_motion`), no rotation |
 //! | `/VMC/Ext/Bone/Pos` | `s bone, f px py pz, f qx qy qz qw` | for each of the 22 Unity HumanBodyBones below: local position (the performer's rest offset from the parent bone; Hips: height above the floor) and local rotation relative to the T-pose |
-//! | `/VMC/Ext/Blend/Val` | `s name, f value` | `Joy`, `Angry`, `Sorrow`: the one matching the emotion (happy, angry, sad) at the current intensity (clamped to 0..1); through a change of emotion both cross-fade with the style, otherwise the others are 0 |
+//! | `/VMC/Ext/Blend/Val` | `s name, f value` | `Joy`, `Angry`, `Sorrow`: the one matching the emotion (happy, angry, sad) at the current intensity (clamped to 0..1); through a change of emotion both cross-fade with the style (each at its coefficient in the stage's mix, which the frame names), otherwise the others are 0 |
 //! | `/VMC/Ext/Blend/Apply` | | apply the blendshapes |
 //!
 //! Bones: Hips, Spine, Chest, UpperChest, Neck, Head, Left/RightShoulder,
@@ -292,6 +292,16 @@ struct FaceFade {
 }
 
 impl FaceFade {
+    /// Takes `values` as the face at `time_s` with `active` the strongest (a frame that
+    /// named both styles of a cross-fade): nothing left to estimate.
+    fn settle(&mut self, active: Option<usize>, values: [f32; 3], time_s: f64) {
+        self.values = values;
+        self.rates = [0.0; 3];
+        self.rising = None;
+        self.active = active;
+        self.last_s = Some(time_s);
+    }
+
     /// The blendshape values at `time_s` for the frame's strongest blendshape `active`
     /// at `value`.
     fn update(&mut self, active: Option<usize>, value: f32, time_s: f64) -> [f32; 3] {
@@ -476,7 +486,21 @@ impl SchemaEncoder for VmcEncoder {
             } else {
                 0.0
             };
-            let values = self.face.update(active, value, view.frame.time_s());
+            let mut values = self.face.update(active, value, view.frame.time_s());
+            if let Some((name, coef)) = &style.fading {
+                // The stage names both styles of its cross-fade: each blendshape at its
+                // own coefficient (the estimate above only follows the strongest).
+                values = [0.0; 3];
+                if let Some(a) = active {
+                    values[a] = value;
+                }
+                if let Some(f) =
+                    blendshape_of(name).and_then(|n| BLENDSHAPES.iter().position(|b| *b == n))
+                {
+                    values[f] = (values[f] + coef.clamp(0.0, 1.0)).min(1.0);
+                }
+                self.face.settle(active, values, view.frame.time_s());
+            }
             for (v, msg) in values.iter().zip(self.blend.iter_mut()) {
                 msg.set_f32(1, *v);
                 out.push(msg);

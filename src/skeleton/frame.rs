@@ -127,6 +127,10 @@ pub struct StyleTag {
     pub emotion: Option<Arc<str>>,
     /// The intensity α in effect, 0..2 (0 for pass-through).
     pub intensity: f32,
+    /// During a cross-fade between two styles, the weaker one still in effect and its
+    /// coefficient (its intensity times what is left of its fade); `None` when one style
+    /// (or none) is in effect. A receiver can show both (VMC face blendshapes).
+    pub fading: Option<(Arc<str>, f32)>,
 }
 
 /// One capture instant.

@@ -639,6 +639,7 @@ impl Stage for StreamStage {
         let (emotion, intensity) = self.mix.tag();
         frame.style.emotion = emotion;
         frame.style.intensity = intensity;
+        frame.style.fading = self.mix.fading_tag();
         if restarted + passthrough > 0 {
             self.count(|t| {
                 t.bodies_restarted.fetch_add(restarted, Relaxed);

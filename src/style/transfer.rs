@@ -384,6 +384,7 @@ pub fn stylize_clip(
     let tag = StyleTag {
         emotion: Some(Arc::from(model.name.as_str())),
         intensity: alpha as f32,
+        fading: None,
     };
     let mut restorer = BoneRestorer::new(&sk);
     for t in &tracks {

@@ -499,6 +499,7 @@ pub fn frames(n: usize, bodies: usize) -> Vec<Frame> {
                 style: StyleTag {
                     emotion: Some(if k < n / 2 { "happy" } else { "angry" }.into()),
                     intensity: 0.25 + 0.5 * (k as f32 / n as f32),
+                    fading: None,
                 },
             }
         })

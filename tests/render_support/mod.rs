@@ -160,6 +160,7 @@ pub fn tagged(mut clip: Clip, emotion: &str, intensity: f32) -> Clip {
         f.style = StyleTag {
             emotion: Some(e.clone()),
             intensity,
+            fading: None,
         };
     }
     clip

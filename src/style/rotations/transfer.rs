@@ -187,6 +187,7 @@ pub fn stylize_clip(
     let tag = StyleTag {
         emotion: (alpha > 0.0).then(|| Arc::from(model.name.as_str())),
         intensity: alpha as f32,
+        fading: None,
     };
     let out = if ids.len() == 1 && outputs[0].report.output_frames != outputs[0].report.frames {
         retimed_clip(clip, &outputs[0], ids[0], tag)

@@ -184,6 +184,22 @@ impl StyleMix {
     }
 }
 
+impl StyleMix {
+    /// During a cross-fade, the second-strongest style in effect and its coefficient
+    /// (the frame tag's `fading`); `None` with one style or none. Allocates nothing.
+    pub fn fading_tag(&self) -> Option<(Arc<str>, f32)> {
+        let first = strongest(&self.current)?;
+        self.current
+            .iter()
+            .filter(|t| !Arc::ptr_eq(&t.style, &first.style) && t.coef > 0.0)
+            .fold(None::<&Term>, |best, t| match best {
+                Some(b) if b.coef >= t.coef => Some(b),
+                _ => Some(t),
+            })
+            .map(|t| (t.style.name.clone(), t.coef as f32))
+    }
+}
+
 /// The term with the largest coefficient (the first of equals), if any.
 pub fn strongest(terms: &[Term]) -> Option<&Term> {
     terms.iter().fold(None::<&Term>, |best, t| match best {
@@ -225,6 +241,23 @@ mod tests {
             .filter(|t| Arc::ptr_eq(&t.style, s))
             .map(|t| t.coef)
             .sum()
+    }
+
+    #[test]
+    fn a_cross_fade_names_the_fading_style_too() {
+        let (a, b) = (style("a"), style("b"));
+        let mut m = StyleMix::new(Some(a.clone()), 1.0, 1.0);
+        assert_eq!(m.fading_tag(), None);
+        m.set_style(Some(b.clone()));
+        m.advance(0.25);
+        let (name, coef) = m.fading_tag().expect("two styles in effect");
+        assert_eq!(&*name, "b");
+        assert!((coef - 0.25).abs() < 1e-6);
+        m.advance(0.5);
+        let (name, coef) = m.fading_tag().unwrap();
+        assert_eq!((&*name, (coef * 100.0).round()), ("a", 25.0));
+        m.advance(1.0);
+        assert_eq!(m.fading_tag(), None);
     }
 
     #[test]
