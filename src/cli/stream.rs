@@ -20,9 +20,11 @@ use std::time::Duration;
 /// `moodcast` schema: run `oscdump 9010` in another terminal to see it (add --loop to
 /// keep it going while you try the controls below; Ctrl-C stops).
 ///
-/// With --emotion other than neutral, a sliding window of the last --window seconds of
-/// every joint is restyled each frame; the output shows the motion of --latency frames
-/// ago (default 4 = 133 ms at 30 fps). While it runs, the emotion, intensity and bypass
+/// With --emotion other than neutral, engine v2 restyles each body's joint rotations
+/// every frame from a sliding window of the last --window seconds, with the pairs of the
+/// training actions most like what the body does (chosen every 0.5 s: "pairs 1: like
+/// walk-left" in the status); the output shows the motion of --latency frames ago
+/// (default 1 = 33 ms at 30 fps). --mode positions streams the positional transfer. While it runs, the emotion, intensity and bypass
 /// change smoothly (--crossfade) from keys 0-9 + - b on a terminal, or from OSC on
 /// 127.0.0.1:--control-port (default 9100):
 ///   oscsend localhost 9100 /moodcast/emotion s happy
@@ -106,7 +108,7 @@ pub struct StreamArgs {
     /// Algorithmic delay d, frames: the output shows the motion of d frames ago [style.latency_frames].
     #[arg(long, value_name = "FRAMES")]
     pub latency: Option<usize>,
-    /// Transfer mode: default, thesis or ratio [style.mode].
+    /// Transfer mode: v2 (joint rotations, pairs chosen live), positions, thesis or ratio [style.mode].
     #[arg(long, value_name = "MODE")]
     pub mode: Option<String>,
     /// Analysis window: predictive, mirror, hann or rectangular [style.analysis_window].

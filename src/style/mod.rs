@@ -26,9 +26,8 @@ pub struct StyleConfig {
     pub emotion: String,
     /// Intensity α: 0 = bypass, 1 = as learned, up to 2 = exaggerated.
     pub intensity: f64,
-    /// Transfer mode: `v2` (engine v2, rotations; the live stage uses `positions` for it
-    /// until it runs engine v2), `positions` (clamped, signed DC posture offset), `thesis`
-    /// (Deb 2017 exactly) or `ratio`.
+    /// Transfer mode: `v2` (engine v2, rotations; live and offline), `positions` (clamped,
+    /// signed DC posture offset), `thesis` (Deb 2017 exactly) or `ratio`.
     pub mode: String,
     /// Streaming analysis window, seconds.
     pub window_s: f64,
