@@ -10,14 +10,14 @@ use super::prepared::{LiveStyle, MAX_ACTIONS, MAX_PAIRS};
 use super::track::{TermTables, V2Track, cadence_fft_len, descriptor_bins};
 use super::{V2Channel, V2Layout};
 use crate::style::rotations::change::{
-    EPSILON_M, EPSILON_RAD, MAX_LOG_GAIN, at_hz, cadence_factor_values,
+    EPSILON_M, EPSILON_RAD, MAX_LOG_GAIN, at_hz, cadence_factor_values, shrink,
 };
-use crate::style::rotations::pose::{exp, log};
+use crate::style::rotations::pose::log;
 use crate::style::spectrum::{SpectrumError, hann};
 use crate::style::stream::mix::Term;
 use crate::style::stream::predict::SharedPredictor;
 use crate::style::stream::window::{AnalysisWindow, WindowPlan, WindowScratch};
-use glam::{DQuat, DVec3};
+use glam::DVec3;
 use realfft::num_complex::Complex64;
 use realfft::{RealFftPlanner, RealToComplex};
 use ringbuf::traits::Consumer;
@@ -492,7 +492,7 @@ fn compute_tables(lay: &V2Layout, live: &LiveStyle, t: &mut TermTables, size_m: 
         };
         *h = pair.height_delta_m * scale;
     }
-    t.height_m = super::math::shrink(&heights[..np]);
+    t.height_m = shrink(&heights[..np]);
     if first {
         t.ell_prev.copy_from_slice(&t.ell);
         t.delta_prev.copy_from_slice(&t.delta);
@@ -540,8 +540,7 @@ fn gains_into(
                 let a_n = at_hz(&pair.neutral[c * mb..(c + 1) * mb], freqs, f * fn_);
                 logs[i] = ((a_s + epsilon) / (a_n + epsilon)).ln();
             }
-            *g =
-                super::math::shrink(&logs[..pairs.len()]).clamp(-MAX_LOG_GAIN, MAX_LOG_GAIN) as f32;
+            *g = shrink(&logs[..pairs.len()]).clamp(-MAX_LOG_GAIN, MAX_LOG_GAIN) as f32;
         }
     }
 }
@@ -565,14 +564,9 @@ fn postures_into(live: &LiveStyle, pairs: &[usize], delta: &mut [DVec3]) {
                 for (o, x) in a.iter_mut().zip(&v[..m]) {
                     *o = x[i];
                 }
-                super::math::shrink(&a[..m])
+                shrink(&a[..m])
             };
             DVec3::new(comp(0), comp(1), comp(2))
         };
     }
-}
-
-/// `exp(v)` of a posture delta, for the output.
-pub fn turn_of(v: DVec3) -> DQuat {
-    exp(v)
 }

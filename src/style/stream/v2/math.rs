@@ -1,7 +1,6 @@
 //! Small numerical pieces of the live engine v2, each allocation-free: the rotation
 //! nearest to a sum of rotation matrices (the window's chordal mean, updated every
-//! frame from a running sum), a running median of a bone's length, and the shrinkage of
-//! a handful of values.
+//! frame from a running sum) and a running median of a bone's length.
 
 use glam::{DMat3, DQuat, DVec4};
 
@@ -36,12 +35,6 @@ pub fn nearest_rotation(sum: &DMat3, count: f64, warm: DQuat, iterations: usize)
         q = next / len;
     }
     DQuat::from_xyzw(q.y, q.z, q.w, q.x).normalize()
-}
-
-/// Combines values over pairs with the shrinkage of offline engine v2
-/// (`crate::style::rotations::change::shrink`), for a fixed-size array.
-pub fn shrink(values: &[f64]) -> f64 {
-    crate::style::rotations::change::shrink(values)
 }
 
 /// Samples of a bone's length the running median spans (about a second at 30 Hz).

@@ -6,7 +6,7 @@ use super::V2Layout;
 use super::track::V2Track;
 use crate::skeleton::Joint;
 use crate::style::rotations::feet::{CONTACT_HEIGHT_M, CONTACT_SPEED_M_S, pull_ankle};
-use crate::style::rotations::pose::{exp, log, pelvis_of, place_joints};
+use crate::style::rotations::pose::{exp, pelvis_of, place_joints};
 use crate::style::stream::body::PREDICTOR_REFIT;
 use crate::style::stream::predict::{AR_ORDER, at};
 use crate::style::stream::window::{WindowPlan, WindowScratch, sum4};
@@ -237,9 +237,4 @@ impl V2Track {
 
 fn horizontal(v: DVec3) -> f64 {
     (v.x * v.x + v.z * v.z).sqrt()
-}
-
-/// The angle (radians) of the rotation between two orientations.
-pub fn angle_between(a: DQuat, b: DQuat) -> f64 {
-    log(a.inverse() * b).length()
 }

@@ -149,8 +149,6 @@ pub struct V2Track {
     /// Per joint: the running median of its distance to its carrier.
     pub(super) bones: Vec<BoneMedian>,
     jump_run: usize,
-    /// Times the track started afresh because its bones jumped.
-    pub restarts: u64,
     /// Changes of the chosen actions (or of the cadence the gains are read at) since
     /// the stage last collected them.
     pub pair_changes: u64,
@@ -233,7 +231,6 @@ impl V2Track {
             body_weight: 1.0,
             bones: vec![BoneMedian::default(); joints],
             jump_run: 0,
-            restarts: 0,
             pair_changes: 0,
             feet: [FootState::default(); 2],
             descriptor: vec![0.0; styled * 3 * descriptor_bins(n)],
@@ -297,7 +294,6 @@ impl V2Track {
         let jumped = !start && self.bones_jumped(lay, joints);
         if jumped {
             self.release();
-            self.restarts += 1;
             start = true;
         }
         let prev = (!start).then_some(&self.prev_global[..]);
