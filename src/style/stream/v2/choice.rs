@@ -1,7 +1,8 @@
 //! Pairs chosen live (DESIGN.md "Pairs like the input"): every
 //! [`super::CHOICE_EVERY_S`] a body's descriptor (the amplitude spectra of its deviation
-//! windows, averaged with the previous choice's, so it spans the last few seconds; its
-//! window means in the body frame; its cadence) is compared with each training action's
+//! windows, its window means in the body frame and its cadence, each averaged over the
+//! last [`super::DESCRIPTOR_MEMORY_S`] of choices, as the offline Welch average spans
+//! the whole clip) is compared with each training action's
 //! neutral clip exactly as offline (RMS spectral difference over 0.2–6 Hz and RMS posture
 //! angle, each over its median across the actions), and the `k` nearest actions' pairs
 //! give the body's gains. Everything works in buffers made once.
@@ -126,14 +127,18 @@ impl V2Track {
             return false;
         }
         self.since_choice = 0;
-        self.update_descriptor(lay, tools);
-        // The window holds two strides or fewer: each estimate is averaged with the last.
+        // This choice's window joins the remembered ones with weight `w`.
+        let w = self.memory_weight(lay);
+        self.update_descriptor(lay, tools, w);
         let fresh = self.cadence(lay, tools);
         self.cadence_hz = match (self.cadence_hz, fresh) {
-            (Some(old), Some(new)) => Some(0.5 * (old + new)),
+            (Some(old), Some(new)) => Some((1.0 - w) * old + w * new),
             (_, new) => new,
         };
         self.update_body_means(lay);
+        self.remember_posture(w);
+        // Until the first full window is in, each choice is provisional and taken at once.
+        let provisional = self.descriptor_count <= 1;
         for ti in 0..self.terms.len() {
             let Some(style) = self.terms[ti].style.clone() else {
                 continue;
@@ -144,7 +149,8 @@ impl V2Track {
             let choice = self.rank(lay, live);
             let t = &mut self.terms[ti];
             // A different choice is taken when it is seen at two choices in a row (a
-            // short stretch of motion that resembles another action does not flip it).
+            // short stretch of motion that resembles another action does not flip it),
+            // or at once while the choice is provisional.
             let differs = t.chosen_once
                 && (t.n_chosen != choice.count
                     || t.chosen[..t.n_chosen] != choice.chosen[..choice.count]);
@@ -152,7 +158,7 @@ impl V2Track {
                 && t.pending[..choice.count] == choice.chosen[..choice.count];
             t.pending = choice.chosen;
             t.pending_count = choice.count;
-            let choice = if differs && !confirmed {
+            let choice = if differs && !confirmed && !provisional {
                 Choice {
                     chosen: t.chosen,
                     count: t.n_chosen,
@@ -182,6 +188,30 @@ impl V2Track {
         true
     }
 
+    /// The weight of the newest window in the descriptor: 1 for the first, then
+    /// `1/m` for the m-th, never below `1/descriptor_memory` (counts the window in).
+    fn memory_weight(&mut self, lay: &V2Layout) -> f64 {
+        if self.samples < lay.n {
+            // A window still padded with the first sample is not remembered.
+            self.descriptor_count = 0;
+        }
+        self.descriptor_count = (self.descriptor_count + 1).min(lay.descriptor_memory);
+        1.0 / self.descriptor_count as f64
+    }
+
+    /// Blends the window's body means into the remembered posture with weight `w`
+    /// (normalised quaternion average, the chordal mean for nearby orientations).
+    fn remember_posture(&mut self, w: f64) {
+        for (m, &b) in self.posture_memory.iter_mut().zip(&self.body_mean) {
+            let b = if m.dot(b) < 0.0 { -b } else { b };
+            *m = if w >= 1.0 {
+                b
+            } else {
+                (*m * (1.0 - w) + b * w).normalize()
+            };
+        }
+    }
+
     /// The body means of the window means (body frame: heading removed).
     fn update_body_means(&mut self, lay: &V2Layout) {
         for (s, seg) in lay.tree.segments.iter().enumerate() {
@@ -193,10 +223,14 @@ impl V2Track {
     }
 
     /// The amplitude spectra of the segment channels' windows (Hann, as the model's
-    /// Welch analysis), averaged half and half with the previous choice's.
-    fn update_descriptor(&mut self, lay: &V2Layout, tools: &mut ChoiceTools) {
+    /// Welch analysis), blended into the remembered ones with weight `w`.
+    fn update_descriptor(&mut self, lay: &V2Layout, tools: &mut ChoiceTools, w: f64) {
         let db = descriptor_bins(lay.n);
-        let keep = if self.descriptor_valid { 0.5f32 } else { 0.0 };
+        let keep = if self.descriptor_valid {
+            (1.0 - w) as f32
+        } else {
+            0.0
+        };
         for (c, ch) in lay.channels.iter().enumerate() {
             if !matches!(ch, V2Channel::Segment { .. }) {
                 continue;
@@ -355,7 +389,7 @@ impl V2Track {
         let (mut sum, mut count) = (0.0, 0usize);
         for (si, &s) in lay.styled_segments.iter().enumerate() {
             if let Some(q) = live.actions[a].posture[si] {
-                sum += log(q.inverse() * self.body_mean[s]).length_squared();
+                sum += log(q.inverse() * self.posture_memory[s]).length_squared();
                 count += 1;
             }
         }

@@ -52,6 +52,11 @@ use glam::DVec3;
 pub const CADENCE_HISTORY_S: f64 = 6.0;
 /// Seconds between two choices of pairs for a body.
 pub const CHOICE_EVERY_S: f64 = 0.5;
+/// Seconds the live descriptor remembers: each choice's window spectra, posture and
+/// cadence are averaged with the earlier ones (equally while the body is younger than
+/// this, then with weight `CHOICE_EVERY_S / DESCRIPTOR_MEMORY_S`), so that a body doing
+/// one action converges to the whole-clip descriptor the offline transfer uses.
+pub const DESCRIPTOR_MEMORY_S: f64 = 10.0;
 /// Seconds over which the heading is averaged (causally).
 pub const HEADING_SMOOTHING_S: f64 = 1.0;
 /// A segment's deviations are re-expressed about its window mean once the mean has
@@ -113,6 +118,10 @@ pub struct V2Layout {
     pub bins: usize,
     /// Samples between two choices of pairs.
     pub choice_every: usize,
+    /// Choices the descriptor averages over ([`DESCRIPTOR_MEMORY_S`]).
+    pub descriptor_memory: usize,
+    /// Samples the long mean posture averages over ([`DESCRIPTOR_MEMORY_S`]).
+    pub long_mean_samples: usize,
     /// Samples the heading is averaged over.
     pub heading_samples: usize,
     /// Samples of the ankles' separation the cadence is read from.
@@ -206,7 +215,9 @@ impl V2Layout {
             fft_len,
             bins: fft_len / 2 + 1,
             choice_every: ((CHOICE_EVERY_S * rate_hz).round() as usize).max(1),
+            descriptor_memory: ((DESCRIPTOR_MEMORY_S / CHOICE_EVERY_S).round() as usize).max(1),
             cadence_samples: ((CADENCE_HISTORY_S * rate_hz).round() as usize).max(n),
+            long_mean_samples: ((DESCRIPTOR_MEMORY_S * rate_hz).round() as usize).max(1),
             heading_samples: ((HEADING_SMOOTHING_S * rate_hz).round() as usize).clamp(1, n),
             fade_step: if crossfade_s > 0.0 {
                 1.0 / (crossfade_s * rate_hz)

@@ -102,7 +102,7 @@ impl V2Track {
         let n = lay.n;
         for (s, seg) in lay.tree.segments.iter().enumerate() {
             let w = fade * self.seg_weight[s];
-            let m = self.mean[s];
+            let m = self.long_mean[s];
             let b = match seg.parent {
                 Some(p) => self.body_mean[p] * m,
                 None => m,

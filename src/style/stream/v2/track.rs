@@ -134,6 +134,11 @@ pub struct V2Track {
     /// window's chordal mean and the deviations' reference.
     sums: Vec<DMat3>,
     pub(super) mean: Vec<DQuat>,
+    /// Per segment: the mean local rotation of every sample over the last
+    /// [`super::DESCRIPTOR_MEMORY_S`] (equally weighted while the body is younger): the
+    /// posture the deltas turn, as the offline transfer turns the whole clip's mean.
+    pub(super) long_mean: Vec<DQuat>,
+    long_count: usize,
     pub(super) reference: Vec<DQuat>,
     reref_next: usize,
     /// Per channel: the deviation ring and its lagged sums.
@@ -156,6 +161,11 @@ pub struct V2Track {
     /// The live descriptor: per segment channel, amplitude per descriptor bin.
     pub(super) descriptor: Vec<f32>,
     pub(super) descriptor_valid: bool,
+    /// Choices the descriptor holds (at most `V2Layout::descriptor_memory`).
+    pub(super) descriptor_count: usize,
+    /// Per segment: the remembered body-frame mean orientation (the descriptor's
+    /// posture), averaged over the same choices as the spectra.
+    pub(super) posture_memory: Vec<DQuat>,
     pub(super) since_choice: usize,
     pub(super) cadence_hz: Option<f64>,
     /// One table per style in the mixture.
@@ -220,6 +230,8 @@ impl V2Track {
             last_yaw: 0.0,
             sums: vec![DMat3::ZERO; segs],
             mean: vec![DQuat::IDENTITY; segs],
+            long_mean: vec![DQuat::IDENTITY; segs],
+            long_count: 0,
             reference: vec![DQuat::IDENTITY; segs],
             reref_next: 0,
             rings: (0..channels).map(|_| Ring::new(n)).collect(),
@@ -235,6 +247,8 @@ impl V2Track {
             feet: [FootState::default(); 2],
             descriptor: vec![0.0; styled * 3 * descriptor_bins(n)],
             descriptor_valid: false,
+            descriptor_count: 0,
+            posture_memory: vec![DQuat::IDENTITY; segs],
             since_choice: 0,
             cadence_hz: None,
             terms: (0..=MAX_TERMS).map(|_| TermTables::new(lay)).collect(),
@@ -269,6 +283,7 @@ impl V2Track {
         self.jump_run = 0;
         self.feet = [FootState::default(); 2];
         self.descriptor_valid = false;
+        self.descriptor_count = 0;
         self.cadence_hz = None;
         for t in &mut self.terms {
             t.clear();
@@ -327,11 +342,21 @@ impl V2Track {
                 self.sums[s] = DMat3::from_quat(l) * n as f64;
                 self.mean[s] = l;
                 self.reference[s] = l;
+                self.long_mean[s] = l;
             } else {
+                let w = 1.0 / (self.long_count + 1).min(lay.long_mean_samples) as f64;
+                let m = self.long_mean[s];
+                let l_near = if m.dot(l) < 0.0 { -l } else { l };
+                self.long_mean[s] = (m * (1.0 - w) + l_near * w).normalize();
                 self.sums[s] += DMat3::from_quat(l) - DMat3::from_quat(old);
                 self.mean[s] = nearest_rotation(&self.sums[s], n as f64, self.mean[s], 2);
             }
         }
+        self.long_count = if start {
+            1
+        } else {
+            (self.long_count + 1).min(lay.long_mean_samples)
+        };
         self.heading[i] = heading;
         let pelvis = pelvis_of(&lay.tree, &self.positions);
         self.pelvis[i] = pelvis;
