@@ -267,3 +267,68 @@ fn dropped_frames_and_clock_jumps_keep_engine_v2_whole() {
         frames.len()
     );
 }
+
+/// "Done when": live engine v2 moves the kinematic cues (`moodcast features --compare`)
+/// as the offline engine v2 with the input's timing does, on the bundled walk and both
+/// Kinect recordings, for angry, happy and sad at the default delay. A cue counts where
+/// offline moves it by more than 2 % of its input value; it agrees when the live change
+/// has the same sign.
+#[test]
+fn live_cues_move_as_the_offline_transfer_moves_them() {
+    use moodcast::style::features::{compare, compute};
+    use moodcast::style::model::StyleModel;
+    use moodcast::style::rotations::transfer::{V2Options, stylize_clip};
+    let inputs = [
+        "bandai-namco/dataset-1_walk-left_normal_001.bvh",
+        "kinect-v2/Ges01_wavehand.csv",
+        "kinect-v2/Rec01_joints.csv",
+    ];
+    let (mut counted, mut agreed) = (0usize, 0usize);
+    let mut ratios = Vec::new();
+    for name in inputs {
+        let clip = fixture(name);
+        let base = compute(&clip).expect("input cues");
+        for emotion in ["angry", "happy", "sad"] {
+            let model = StyleModel::builtin(emotion).expect("a shipped style");
+            let offline_options = V2Options {
+                keep_timing: true,
+                ..V2Options::default()
+            };
+            let (offline, _, _) =
+                stylize_clip(&clip, &model, &offline_options).expect("offline v2");
+            let live = stream_clip(&clip, &v2(emotion, 1)).expect("live v2");
+            let off = compare(&base, &compute(&offline).expect("offline cues"));
+            let on = compare(&base, &compute(&live).expect("live cues"));
+            let (mut c, mut a) = (0, 0);
+            for (o, l) in off.iter().zip(&on) {
+                let (Some(x), Some(dof), Some(dl)) = (o.a, o.change, l.change) else {
+                    continue;
+                };
+                if dof.abs() <= 0.02 * x.abs().max(1e-9) {
+                    continue;
+                }
+                c += 1;
+                if dof.signum() == dl.signum() {
+                    a += 1;
+                    ratios.push(dl / dof);
+                }
+            }
+            println!("{name} {emotion}: {a} of {c} cues move the same way live as offline");
+            counted += c;
+            agreed += a;
+        }
+    }
+    let ratio = quantile(ratios, 0.5);
+    println!(
+        "cues: {agreed} of {counted} move the same way live as offline, at {ratio:.2} of the offline change (median)"
+    );
+    assert!(counted >= 60, "too few cues moved offline: {counted}");
+    assert!(
+        agreed as f64 >= 0.75 * counted as f64,
+        "{agreed} of {counted} cues agree"
+    );
+    assert!(
+        ratio >= 0.5,
+        "live moves the agreeing cues by {ratio:.2} of offline"
+    );
+}

@@ -89,6 +89,7 @@ pub mod fidelity;
 pub mod library;
 pub mod mix;
 pub mod predict;
+pub mod tap_kernel;
 #[doc(hidden)]
 pub mod testkit;
 pub mod v2;
@@ -112,6 +113,7 @@ use library::{LibrarySpec, PreparedStyle, StyleLibrary};
 use mix::StyleMix;
 use std::sync::Arc;
 use std::sync::atomic::Ordering::Relaxed;
+use tap_kernel::KernelTools;
 use v2::V2Layout;
 use v2::choice::ChoiceTools;
 use v2::track::V2Track;
@@ -268,6 +270,8 @@ pub struct StreamStage {
     telemetry: Option<Arc<Telemetry>>,
     /// Engine v2's shared choice tools (when the stage runs engine v2).
     choice: Option<ChoiceTools>,
+    /// Engine v2's tap kernels' inverse transform (windows whose transform is the window).
+    kernel_tools: Option<KernelTools>,
     /// The chosen actions last reported, per slot, as a hash (0: none).
     reported_pairs: u64,
 }
@@ -335,6 +339,7 @@ impl StreamStage {
         let plan = WindowPlan::new(options.analysis_window, n, d)?;
         let mut layout = Layout::new(skeleton.clone(), n, d, rate_hz, plan.bins());
         let mut choice = None;
+        let mut kernel_tools = None;
         if options.mode == TransferMode::V2 {
             let v2 = V2Layout::new(
                 &skeleton,
@@ -349,6 +354,7 @@ impl StreamStage {
             layout.channels.clear();
             layout.kinect_channel.fill(None);
             choice = Some(ChoiceTools::new(n, v2.cadence_samples)?);
+            kernel_tools = KernelTools::new(&plan);
             layout.v2 = Some(Arc::new(v2));
         }
         let library = StyleLibrary::new(LibrarySpec {
@@ -387,6 +393,7 @@ impl StreamStage {
             order: [(0, 0); MAX_BODIES],
             telemetry: None,
             choice,
+            kernel_tools,
             reported_pairs: 0,
         };
         stage.set_style(style);
@@ -453,6 +460,10 @@ impl StreamStage {
         let mut passthrough = 0;
         let mut changes = 0;
         let mut report = 0u64;
+        // One body's routine choice per frame (bodies that start together would
+        // otherwise all choose on the same frame, every 0.5 s); a style new to a body
+        // is chosen for at once.
+        let mut chose = false;
         for (i, s) in self.slots.iter_mut().enumerate() {
             if !s.active {
                 continue;
@@ -461,7 +472,9 @@ impl StreamStage {
             let Some(t) = s.v2.as_mut() else { continue };
             t.sync_terms(terms);
             t.advance(dt_s, self.options.crossfade_s);
-            t.choose(lay, tools, size);
+            if !chose || t.needs_first_choice() {
+                chose |= t.choose(lay, tools, size);
+            }
             changes += std::mem::take(&mut t.pair_changes);
             t.refresh_effective(lay);
             if t.eff_any_styled() && !t.hips_tracked() {
@@ -626,6 +639,7 @@ impl Stage for StreamStage {
                 f64::INFINITY
             },
             period_s: 1.0 / self.rate_hz,
+            kernel_tools: self.kernel_tools.as_mut(),
         };
         for (i, s) in self.slots.iter_mut().enumerate() {
             if s.active && s.first_g <= target && target <= s.latest_g {

@@ -5,7 +5,9 @@
 
 use super::effects::Effects;
 use super::predict::{AR_ORDER, LagSums, SharedPredictor, at};
+use super::tap_kernel::KernelTools;
 use super::v2::V2Layout;
+use super::v2::output::TapTools;
 use super::v2::track::V2Track;
 use super::window::{WindowPlan, WindowScratch, sum4};
 use crate::post::bones::BoneRestorer;
@@ -146,6 +148,8 @@ pub struct OutputContext<'a> {
     pub max_gain: f64,
     /// Seconds per grid step.
     pub period_s: f64,
+    /// Engine v2's tap kernels' tools (`None`: the transform runs per frame).
+    pub kernel_tools: Option<&'a mut KernelTools>,
 }
 
 /// Farthest a joint may be from the origin, metres: beyond, a position is impossible
@@ -614,10 +618,14 @@ impl BodySlot {
         let j = layout.joints();
         let r = (self.rec_head + layout.d + 1 - o.min(layout.d)) % (layout.d + 1);
         if let (Some(t), Some(l)) = (&mut self.v2, layout.v2.as_deref()) {
+            let tools = TapTools {
+                plan: ctx.plan,
+                scratch: ctx.scratch,
+                kernels: ctx.kernel_tools.as_deref_mut(),
+            };
             t.output(
                 l,
-                ctx.plan,
-                ctx.scratch,
+                tools,
                 o,
                 &self.rec_joints[r * j..(r + 1) * j],
                 &mut self.out,

@@ -210,6 +210,20 @@ impl SharedPredictor {
         }
     }
 
+    /// The weights the predictions' weighted sum `Σ_s w[s]·ŷ[s]` puts on each history
+    /// sample (the adjoint of [`SharedPredictor::extend_from`]): `out[j] = Σ_s w[s]·R_j[s]`.
+    /// False when `w` is longer than the planned steps (then nothing is written).
+    pub fn fold_weights(&self, w: &[f32], out: &mut [f64; AR_ORDER]) -> bool {
+        if w.len() > self.max_steps {
+            return false;
+        }
+        for (j, o) in out.iter_mut().enumerate() {
+            let column = &self.response[j * self.max_steps..j * self.max_steps + w.len()];
+            *o = column.iter().zip(w).map(|(m, x)| (m * x) as f64).sum();
+        }
+        true
+    }
+
     /// Writes into `out` the predictions continuing the mean-removed `history` (the
     /// newest [`AR_ORDER`] samples, oldest first), as `f32`. Allocates nothing.
     pub fn extend_from(&self, history: &[f64; AR_ORDER], out: &mut [f32]) {

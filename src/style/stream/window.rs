@@ -221,6 +221,26 @@ impl WindowPlan {
         self.fft_len
     }
 
+    /// Samples of the window.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// The largest tap offset planned, samples.
+    pub fn max_offset(&self) -> usize {
+        self.max_offset
+    }
+
+    /// The window's weights (`n` values).
+    pub fn weights(&self) -> &[f32] {
+        &self.weights
+    }
+
+    /// The sum of the weights over the whole transform input.
+    pub fn weight_sum(&self) -> f64 {
+        self.weight_sum
+    }
+
     /// Bins of the transform, `fft_len/2 + 1`.
     pub fn bins(&self) -> usize {
         self.fft_len / 2 + 1
@@ -278,22 +298,7 @@ impl WindowPlan {
         let mean = (sum4(older) + sum4(newer)) / n as f64;
         let mean = match self.kind {
             AnalysisWindow::Predictive => {
-                let p = self.predicted(o);
-                // The newest n − p samples, mean-removed, then p predicted ones.
-                let skip_older = p.min(older.len());
-                let (a, b) = (&older[skip_older..], &newer[p - skip_older..]);
-                centre_into(&mut input[..a.len()], a, mean);
-                centre_into(&mut input[a.len()..n - p], b, mean);
-                if p > 0 {
-                    let mut history = [0.0; AR_ORDER];
-                    for (j, h) in history.iter_mut().enumerate() {
-                        // The newest AR_ORDER samples, oldest first (the oldest repeated
-                        // when the window is shorter).
-                        let i = (n + j).saturating_sub(AR_ORDER);
-                        *h = at(older, newer, i) - mean;
-                    }
-                    predictor.extend_from(&history, &mut input[n - p..n]);
-                }
+                self.predictive_into(older, newer, o, predictor, mean, input);
                 let w = &self.weights;
                 let wmean = dot4(&input[..n], w) as f64 / self.weight_sum;
                 let wm = wmean as f32;
@@ -344,6 +349,63 @@ impl WindowPlan {
                 found: scratch.input.len(),
             })?;
         Ok(mean)
+    }
+
+    /// The newest `n − p` samples less `mean`, then `p` predicted ones, into `input`.
+    fn predictive_into(
+        &self,
+        older: &[f64],
+        newer: &[f64],
+        o: usize,
+        predictor: &SharedPredictor,
+        mean: f64,
+        input: &mut [f32],
+    ) {
+        let n = self.n;
+        let p = self.predicted(o);
+        let skip_older = p.min(older.len());
+        let (a, b) = (&older[skip_older..], &newer[p - skip_older..]);
+        centre_into(&mut input[..a.len()], a, mean);
+        centre_into(&mut input[a.len()..n - p], b, mean);
+        if p > 0 {
+            let mut history = [0.0; AR_ORDER];
+            for (j, h) in history.iter_mut().enumerate() {
+                // The newest AR_ORDER samples, oldest first (the oldest repeated when
+                // the window is shorter).
+                let i = (n + j).saturating_sub(AR_ORDER);
+                *h = at(older, newer, i) - mean;
+            }
+            predictor.extend_from(&history, &mut input[n - p..n]);
+        }
+    }
+
+    /// The window as [`WindowPlan::analyse`] builds it before weighting, into
+    /// `input[..n]`: mean-removed, and for the predictive window its newest `n − p`
+    /// samples then `p` predicted ones. What a [`super::tap_kernel`] kernel is applied to.
+    pub fn fill_unweighted(
+        &self,
+        older: &[f64],
+        newer: &[f64],
+        o: usize,
+        predictor: &SharedPredictor,
+        input: &mut [f32],
+    ) -> Result<(), SpectrumError> {
+        let n = self.n;
+        if older.len() + newer.len() != n || input.len() < n {
+            return Err(SpectrumError::Length {
+                what: "streaming window samples",
+                expected: n,
+                found: older.len() + newer.len(),
+            });
+        }
+        let mean = (sum4(older) + sum4(newer)) / n as f64;
+        if self.kind == AnalysisWindow::Predictive {
+            self.predictive_into(older, newer, o, predictor, mean, input);
+        } else {
+            centre_into(&mut input[..older.len()], older, mean);
+            centre_into(&mut input[older.len()..n], newer, mean);
+        }
+        Ok(())
     }
 
     /// From the spectrum of the last [`WindowPlan::analyse`], fills
@@ -412,7 +474,7 @@ where
 }
 
 /// `Σ x·w` with four interleaved partial sums.
-fn dot4(xs: &[f32], ws: &[f32]) -> f32 {
+pub(super) fn dot4(xs: &[f32], ws: &[f32]) -> f32 {
     let mut acc = [0.0f32; 4];
     let (xc, wc) = (xs.chunks_exact(4), ws.chunks_exact(4));
     let rest: f32 = xc

@@ -101,6 +101,13 @@ impl V2Track {
         }
     }
 
+    /// Whether a style of the mixture has no pairs chosen for this body yet.
+    pub fn needs_first_choice(&self) -> bool {
+        self.terms
+            .iter()
+            .any(|t| t.style.is_some() && !t.chosen_once)
+    }
+
     /// Advances the cross-fades between choices by `dt_s` seconds.
     pub fn advance(&mut self, dt_s: f64, crossfade_s: f64) {
         let step = if crossfade_s > 0.0 {
@@ -359,21 +366,20 @@ impl V2Track {
         let band = &live.actions[a].band;
         let nb = live.band_hz.len();
         let (mut sum, mut count) = (0.0, 0usize);
-        for c in 0..lay.styled_segments.len() * 3 {
-            let row = &self.descriptor[c * db..(c + 1) * db];
-            for (b, &f) in live.band_hz.iter().enumerate() {
+        // Band frequency by band frequency: where it falls among the descriptor's bins
+        // is worked out once for every channel.
+        for (b, &f) in live.band_hz.iter().enumerate() {
+            let x = f / step_hz;
+            let i = (x.floor() as usize).min(db - 1);
+            let w = (x - i as f64) as f32;
+            let j = (i + 1).min(db - 1);
+            for c in 0..lay.styled_segments.len() * 3 {
                 let want = band[c * nb + b];
                 if !want.is_finite() {
                     continue;
                 }
-                let x = f / step_hz;
-                let i = (x.floor() as usize).min(db - 1);
-                let w = (x - i as f64) as f32;
-                let got = if i + 1 < db {
-                    row[i] * (1.0 - w) + row[i + 1] * w
-                } else {
-                    row[i]
-                };
+                let row = &self.descriptor[c * db..(c + 1) * db];
+                let got = row[i] * (1.0 - w) + row[j] * w;
                 sum += (got as f64 - want).powi(2);
                 count += 1;
             }
@@ -425,6 +431,7 @@ impl V2Track {
             return;
         }
         self.eff_dirty = false;
+        self.kernel_dirty = true;
         let bins = lay.bins;
         self.gm1.fill(0.0);
         self.eff_delta.fill(DVec3::ZERO);

@@ -9,12 +9,21 @@ use crate::style::rotations::feet::{CONTACT_HEIGHT_M, CONTACT_SPEED_M_S, pull_an
 use crate::style::rotations::pose::{exp, pelvis_of, place_joints};
 use crate::style::stream::body::PREDICTOR_REFIT;
 use crate::style::stream::predict::{AR_ORDER, at};
-use crate::style::stream::window::{WindowPlan, WindowScratch, sum4};
+use crate::style::stream::tap_kernel::{KernelTools, apply_folded, fold_window};
+use crate::style::stream::window::{WindowPlan, WindowScratch, dot4, sum4};
 use glam::{DQuat, DVec3};
 use ringbuf::traits::Consumer;
 
 /// Output samples over which a foot's hold blends out after its contact.
 const FOOT_BLEND_SAMPLES: usize = 6;
+
+/// What the output tap works with, shared by the stage's bodies: the window plan, its
+/// buffers and the tap kernels' transform (`None`: the window is transformed per frame).
+pub struct TapTools<'a> {
+    pub plan: &'a WindowPlan,
+    pub scratch: &'a mut WindowScratch,
+    pub kernels: Option<&'a mut KernelTools>,
+}
 
 impl V2Track {
     /// The body's output for the sample `o` before the newest into `out`, from the
@@ -23,8 +32,7 @@ impl V2Track {
     pub fn output(
         &mut self,
         lay: &V2Layout,
-        plan: &WindowPlan,
-        scratch: &mut WindowScratch,
+        tools: TapTools<'_>,
         o: usize,
         rec: &[Joint],
         out: &mut [Joint],
@@ -38,7 +46,7 @@ impl V2Track {
             return false;
         }
         let ti = self.index_back(lay.n, o);
-        self.dynamics(lay, plan, scratch, o);
+        self.dynamics(lay, tools, o);
         self.styled_locals(lay, o, ti, fade);
         self.forward(lay, ti, rec, fade);
         self.plant_feet(lay, o, ti, rec);
@@ -49,17 +57,19 @@ impl V2Track {
         true
     }
 
-    /// Per channel the change the gains make at the tap, into `self.change`.
-    fn dynamics(
-        &mut self,
-        lay: &V2Layout,
-        plan: &WindowPlan,
-        scratch: &mut WindowScratch,
-        o: usize,
-    ) {
+    /// Per channel the change the gains make at the tap, into `self.change`: a dot
+    /// product with the channel's tap kernel (remade when the gains change), or for a
+    /// window without kernels the transform of the window.
+    fn dynamics(&mut self, lay: &V2Layout, tools: TapTools<'_>, o: usize) {
+        let TapTools {
+            plan,
+            scratch,
+            kernels,
+        } = tools;
         if plan.predicted(o) > 0 && self.since_fit >= PREDICTOR_REFIT {
             // One predictor for the body, from the channels the style changes.
             self.since_fit = 0;
+            self.fold_dirty = true;
             self.predictor.clear();
             let mut r = [0.0; AR_ORDER + 1];
             for c in 0..lay.channel_count() {
@@ -70,6 +80,10 @@ impl V2Track {
                 }
             }
             self.predictor.solve();
+        }
+        if let Some(tools) = kernels {
+            self.kernel_dynamics(lay, plan, scratch, tools, o);
+            return;
         }
         let bins = lay.bins;
         for c in 0..lay.channel_count() {
@@ -91,6 +105,53 @@ impl V2Track {
             }
             scratch.at_tap[0] = 0.0;
             self.change[c] = sum4(&scratch.at_tap[..bins]) as f64;
+        }
+    }
+
+    /// [`V2Track::dynamics`] by tap kernels.
+    fn kernel_dynamics(
+        &mut self,
+        lay: &V2Layout,
+        plan: &WindowPlan,
+        scratch: &mut WindowScratch,
+        tools: &mut KernelTools,
+        o: usize,
+    ) {
+        let (n, bins) = (lay.n, lay.bins);
+        let remake = self.kernel_dirty || self.kernel_offset != o;
+        let refold = remake || self.fold_dirty;
+        self.kernel_dirty = false;
+        self.fold_dirty = false;
+        self.kernel_offset = o;
+        for c in 0..lay.channel_count() {
+            self.change[c] = 0.0;
+            if !self.channel_on[c] {
+                continue;
+            }
+            let kernel = &mut self.kernels[c * n..(c + 1) * n];
+            if remake
+                && tools
+                    .kernel_into(plan, o, &self.gm1[c * bins..(c + 1) * bins], kernel)
+                    .is_err()
+            {
+                kernel.fill(0.0);
+            }
+            let folded = &mut self.folded[c * n..(c + 1) * n];
+            if refold {
+                self.folded_ok[c] = fold_window(plan, o, kernel, &self.predictor, folded);
+            }
+            let (older, newer) = self.rings[c].as_slices();
+            if self.folded_ok[c] {
+                self.change[c] = apply_folded(older, newer, folded);
+                continue;
+            }
+            if plan
+                .fill_unweighted(older, newer, o, &self.predictor, &mut scratch.input)
+                .is_err()
+            {
+                continue;
+            }
+            self.change[c] = dot4(&scratch.input[..n], kernel) as f64;
         }
     }
 

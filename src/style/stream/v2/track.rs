@@ -178,6 +178,16 @@ pub struct V2Track {
     pub(super) eff_height_m: f64,
     pub(super) eff_any: bool,
     pub(super) eff_dirty: bool,
+    /// Per channel the tap kernel of its gains (`n` values, [`crate::style::stream::tap_kernel`]),
+    /// remade when the gains change or the tap moves.
+    pub(super) kernels: Vec<f32>,
+    pub(super) kernel_dirty: bool,
+    pub(super) kernel_offset: usize,
+    /// Per channel the kernel with the window's mean and prediction folded in (applied
+    /// to the ring as it is), refolded when the kernel or the predictor changes.
+    pub(super) folded: Vec<f64>,
+    pub(super) folded_ok: Vec<bool>,
+    pub(super) fold_dirty: bool,
     // Per-frame work buffers.
     pub(super) positions: Vec<DVec3>,
     pub(super) global: Vec<DQuat>,
@@ -258,6 +268,12 @@ impl V2Track {
             eff_height_m: 0.0,
             eff_any: false,
             eff_dirty: true,
+            kernels: vec![0.0; channels * n],
+            kernel_dirty: true,
+            kernel_offset: 0,
+            folded: vec![0.0; channels * n],
+            folded_ok: vec![false; channels],
+            fold_dirty: true,
             positions: vec![DVec3::ZERO; joints],
             global: vec![DQuat::IDENTITY; segs],
             prev_global: vec![DQuat::IDENTITY; segs],
@@ -498,14 +514,18 @@ impl V2Track {
         let Some(si) = lay.styled_index[s] else {
             return;
         };
-        for axis in 0..3 {
-            let c = si * 3 + axis;
+        let inverse = self.reference[s].inverse();
+        for c in si * 3..si * 3 + 3 {
             self.rings[c].clear();
-            for back in (0..n).rev() {
-                let k = self.index_back(n, back);
-                let v = log(self.reference[s].inverse() * self.local[k * segs + s])[axis];
-                self.rings[c].push_overwrite(v);
+        }
+        for back in (0..n).rev() {
+            let k = self.index_back(n, back);
+            let v = log(inverse * self.local[k * segs + s]);
+            for axis in 0..3 {
+                self.rings[si * 3 + axis].push_overwrite(v[axis]);
             }
+        }
+        for c in si * 3..si * 3 + 3 {
             let (older, newer) = self.rings[c].as_slices();
             self.lags[c] = LagSums::exact(older, newer);
         }
