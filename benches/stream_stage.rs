@@ -106,7 +106,7 @@ fn v2_stage() -> StreamStage {
     let options = StreamOptions {
         emotion: "angry".into(),
         window_s: 64.0 / 30.0,
-        latency_frames: 2,
+        latency_frames: 0,
         mode: TransferMode::V2,
         ..StreamOptions::default()
     };

@@ -338,13 +338,13 @@ fn a_kinect_session_through_the_nite2_double_is_recorded_raw_and_stylized() {
         "the stage runs on NiTE2's joints"
     );
     assert!(
-        err.contains("stylized output (angry 1.00") && err.contains("d = 1"),
+        err.contains("stylized output (angry 1.00") && err.contains("d = 0"),
         "the streaming stage is named: {err}"
     );
     assert!(!stylized.frames.is_empty());
     // Angry changes the motion: some joint moves away from the raw joint of the frame d
-    // frames earlier (the stage shows the motion of d = 1 frame ago, the default).
-    let d = 1;
+    // frames earlier (the stage shows the motion of d = 0 frames ago, the default).
+    let d = 0;
     let mut moved = 0.0f64;
     for f in &stylized.frames {
         let raw = clip.frames.iter().find(|r| r.seq + d == f.seq);

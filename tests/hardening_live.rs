@@ -809,6 +809,8 @@ fn a_stopped_stream_still_sends_its_last_d_frames() {
             "--loop",
             "--emotion",
             "angry",
+            "--latency",
+            "2",
             "--no-status",
             "--control-port",
             "0",
@@ -837,7 +839,7 @@ fn a_stopped_stream_still_sends_its_last_d_frames() {
         "stopped: d = {d}, captured {}, flushed {}, sent {}",
         t["captured"], t["flushed"], t["sent"]
     );
-    assert!(d > 0);
+    assert_eq!(d, 2);
     assert_eq!(t["flushed"].as_u64().unwrap(), d, "{t}");
     assert_eq!(
         t["sent"].as_u64().unwrap(),

@@ -199,7 +199,7 @@ fn a_burst_of_random_datagrams_keeps_the_stream_running_and_is_counted() {
     );
     assert_eq!(t["control_applied"], 2, "{t}");
     assert_eq!(summary["interrupted"], true);
-    assert_eq!(summary["algorithmic_latency_frames"], 1);
+    assert_eq!(summary["algorithmic_latency_frames"], 0);
 }
 
 /// Sends one control message with liblo's `oscsend` (a real OSC peer); without it (not
@@ -270,10 +270,12 @@ fn a_neutral_start_with_a_control_port_switches_to_an_emotion_sent_by_oscsend() 
     );
 
     let summary = interrupt(child, &stats);
-    assert_eq!(
-        summary["algorithmic_latency_frames"], 1,
-        "the streaming stage ran"
+    let stage = summary["stage"].as_str().unwrap_or_default();
+    assert!(
+        stage.contains("mode v2"),
+        "the streaming stage ran: {stage}"
     );
+    assert_eq!(summary["algorithmic_latency_frames"], 0, "{summary}");
     assert_eq!(summary["telemetry"]["control_applied"], 2, "{summary}");
 }
 

@@ -61,7 +61,12 @@ fn a_body_appearing_mid_stream_leaving_and_returning() {
         })
         .collect();
     let telemetry = Arc::new(Telemetry::new());
-    let mut stage = StreamStage::new(clip.skeleton.clone(), 30.0, &options("angry"))
+    // One frame of delay (the default is none): the delayed output is part of the test.
+    let delayed = StreamOptions {
+        latency_frames: 1,
+        ..options("angry")
+    };
+    let mut stage = StreamStage::new(clip.skeleton.clone(), 30.0, &delayed)
         .unwrap()
         .with_telemetry(telemetry.clone());
     let d = stage.latency_frames();

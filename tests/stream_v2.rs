@@ -63,8 +63,9 @@ fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
 
 #[test]
 fn styled_hands_turn_at_most_one_and_a_half_times_as_fast_as_the_input() {
-    let d = 2;
-    for name in ["kinect-v2/Ges01_wavehand.csv", "kinect-v2/Rec01_joints.csv"] {
+    for (d, name) in [0usize, 1, 2].into_iter().flat_map(|d| {
+        ["kinect-v2/Ges01_wavehand.csv", "kinect-v2/Rec01_joints.csv"].map(|n| (d, n))
+    }) {
         let clip = fixture(name);
         let n = clip.frames.len();
         let input = hand_turns(&clip, 0..n - d);
@@ -74,7 +75,7 @@ fn styled_hands_turn_at_most_one_and_a_half_times_as_fast_as_the_input() {
             let styled = hand_turns(&out, d..n);
             let (mo, po) = (quantile(styled.clone(), 0.5), quantile(styled, 0.99));
             println!(
-                "{name} {emotion}: wrist->hand turn per frame median {mi:.2}° -> {mo:.2}°, p99 {pi:.2}° -> {po:.2}°"
+                "{name} {emotion} d = {d}: wrist->hand turn per frame median {mi:.2}° -> {mo:.2}°, p99 {pi:.2}° -> {po:.2}°"
             );
             assert!(
                 mo <= 1.5 * mi + 1e-9,
@@ -270,12 +271,12 @@ fn dropped_frames_and_clock_jumps_keep_engine_v2_whole() {
 
 /// "Done when": live engine v2 moves the kinematic cues (`moodcast features --compare`)
 /// as the offline engine v2 with the input's timing does, on the bundled walk and both
-/// Kinect recordings, for angry, happy and sad at the default delay. A cue counts where
+/// Kinect recordings, for angry, happy and sad at d = 0, 1 and 2. A cue counts where
 /// offline moves it by more than 2 % of its input value; it agrees when the live change
 /// has the same sign.
 #[test]
 fn live_cues_move_as_the_offline_transfer_moves_them() {
-    use moodcast::style::features::{compare, compute};
+    use moodcast::style::features::{Features, compare, compute};
     use moodcast::style::model::StyleModel;
     use moodcast::style::rotations::transfer::{V2Options, stylize_clip};
     let inputs = [
@@ -283,8 +284,8 @@ fn live_cues_move_as_the_offline_transfer_moves_them() {
         "kinect-v2/Ges01_wavehand.csv",
         "kinect-v2/Rec01_joints.csv",
     ];
-    let (mut counted, mut agreed) = (0usize, 0usize);
-    let mut ratios = Vec::new();
+    // Per input and style: the input's cues and the offline output's.
+    let mut cases: Vec<(&str, &str, Clip, Features, Features)> = Vec::new();
     for name in inputs {
         let clip = fixture(name);
         let base = compute(&clip).expect("input cues");
@@ -296,9 +297,17 @@ fn live_cues_move_as_the_offline_transfer_moves_them() {
             };
             let (offline, _, _) =
                 stylize_clip(&clip, &model, &offline_options).expect("offline v2");
-            let live = stream_clip(&clip, &v2(emotion, 1)).expect("live v2");
-            let off = compare(&base, &compute(&offline).expect("offline cues"));
-            let on = compare(&base, &compute(&live).expect("live cues"));
+            let off = compute(&offline).expect("offline cues");
+            cases.push((name, emotion, clip.clone(), base.clone(), off));
+        }
+    }
+    for d in [0usize, 1, 2] {
+        let (mut counted, mut agreed) = (0usize, 0usize);
+        let mut ratios = Vec::new();
+        for (name, emotion, clip, base, off) in &cases {
+            let live = stream_clip(clip, &v2(emotion, d)).expect("live v2");
+            let off = compare(base, off);
+            let on = compare(base, &compute(&live).expect("live cues"));
             let (mut c, mut a) = (0, 0);
             for (o, l) in off.iter().zip(&on) {
                 let (Some(x), Some(dof), Some(dl)) = (o.a, o.change, l.change) else {
@@ -313,22 +322,75 @@ fn live_cues_move_as_the_offline_transfer_moves_them() {
                     ratios.push(dl / dof);
                 }
             }
-            println!("{name} {emotion}: {a} of {c} cues move the same way live as offline");
+            println!("{name} {emotion} d = {d}: {a} of {c} cues move the same way live as offline");
             counted += c;
             agreed += a;
         }
+        let ratio = quantile(ratios, 0.5);
+        println!(
+            "d = {d}: {agreed} of {counted} cues move the same way live as offline, at {ratio:.2} of the offline change (median)"
+        );
+        assert!(counted >= 60, "too few cues moved offline: {counted}");
+        assert!(
+            agreed as f64 >= 0.75 * counted as f64,
+            "d = {d}: {agreed} of {counted} cues agree"
+        );
+        assert!(
+            ratio >= 0.5,
+            "d = {d}: live moves the agreeing cues by {ratio:.2} of offline"
+        );
     }
-    let ratio = quantile(ratios, 0.5);
-    println!(
-        "cues: {agreed} of {counted} move the same way live as offline, at {ratio:.2} of the offline change (median)"
-    );
-    assert!(counted >= 60, "too few cues moved offline: {counted}");
-    assert!(
-        agreed as f64 >= 0.75 * counted as f64,
-        "{agreed} of {counted} cues agree"
-    );
-    assert!(
-        ratio >= 0.5,
-        "live moves the agreeing cues by {ratio:.2} of offline"
-    );
+}
+
+/// Item 1, "feet kept planted": where the input's ankle is in contact (low and slow, as
+/// offline), the styled ankle slides no more than the input's own does plus 0.08 m/s
+/// (median), on the bundled walk and the shared Bandai walks, for angry, happy and sad.
+#[test]
+fn styled_feet_stay_planted_where_the_input_touches_down() {
+    use moodcast::style::rotations::feet::{Leg, contacts};
+    let mut clips = vec![fixture("bandai-namco/dataset-1_walk-left_normal_001.bvh")];
+    if let Some(data) = moodcast::testdata::bandai_dir() {
+        let path = data.join("dataset-1_walk-right_normal_001.bvh");
+        clips.push(read_clip(&path, &Default::default()).unwrap().0);
+    }
+    let speed = |clip: &Clip, ankle: usize, i: usize| {
+        let p = |k: usize| clip.frames[k].bodies[0].joints[ankle].position;
+        let dt = (clip.frames[i].time_us - clip.frames[i - 1].time_us) as f64 * 1e-6;
+        let d = p(i) - p(i - 1);
+        (d.x * d.x + d.z * d.z).sqrt() / dt
+    };
+    for d in [0usize, 1, 2] {
+        for clip in &clips {
+            for emotion in ["angry", "happy", "sad"] {
+                let out = stream_clip(clip, &v2(emotion, d)).unwrap();
+                let (mut input, mut styled) = (Vec::new(), Vec::new());
+                for leg in Leg::of(&clip.skeleton) {
+                    let ankle: Vec<_> = clip
+                        .frames
+                        .iter()
+                        .map(|f| f.bodies[0].joints[leg.ankle].position)
+                        .collect();
+                    let times: Vec<i64> = clip.frames.iter().map(|f| f.time_us).collect();
+                    let on = contacts(&ankle, &times);
+                    // After the window has filled (the style faded in), aligned by d.
+                    for i in 70..clip.frames.len() {
+                        if on[i] && on[i - 1] && i + d < out.frames.len() {
+                            input.push(speed(clip, leg.ankle, i));
+                            styled.push(speed(&out, leg.ankle, i + d));
+                        }
+                    }
+                }
+                let (mi, mo) = (quantile(input, 0.5), quantile(styled, 0.5));
+                println!(
+                    "{} {emotion} d = {d}: contact speed median input {mi:.3} m/s, styled {mo:.3} m/s",
+                    clip.source
+                );
+                assert!(
+                    mo <= mi + 0.08,
+                    "{} {emotion} d = {d}: feet slide at {mo:.3} m/s",
+                    clip.source
+                );
+            }
+        }
+    }
 }

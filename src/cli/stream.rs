@@ -23,9 +23,10 @@ use std::time::Duration;
 /// With --emotion other than neutral, engine v2 restyles each body's joint rotations
 /// every frame from a sliding window of the last --window seconds, with the pairs of the
 /// training actions most like what the body does (chosen every 0.5 s: "pairs 1: like
-/// walk-left" in the status); the output shows the motion of --latency frames ago
-/// (default 1 = 33 ms at 30 fps). --mode positions streams the positional transfer. While it runs, the emotion, intensity and bypass
-/// change smoothly (--crossfade) from keys 0-9 + - b on a terminal, or from OSC on
+/// walk-left" in the status); the output shows the newest frame (--latency 0, the
+/// default: the window's future is predicted) or the motion of --latency frames ago.
+/// --mode positions streams the positional transfer (best at --latency 4). While it
+/// runs, the emotion, intensity and bypass change smoothly (--crossfade) from keys 0-9 + - b on a terminal, or from OSC on
 /// 127.0.0.1:--control-port (default 9100):
 ///   oscsend localhost 9100 /moodcast/emotion s happy
 ///   oscsend localhost 9100 /moodcast/intensity f 0.5

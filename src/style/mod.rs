@@ -54,7 +54,7 @@ impl Default for StyleConfig {
             intensity: 1.0,
             mode: "v2".into(),
             window_s: 2.0,
-            latency_frames: 1,
+            latency_frames: 0,
             analysis_window: "predictive".into(),
             max_gain: 0.0,
             crossfade_s: 0.5,

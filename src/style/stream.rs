@@ -28,12 +28,12 @@
 //!
 //! Engine v2 (`mode = v2`, the default) keeps rings of joint rotations instead
 //! ([`v2`]): the same grid, delay, bodies, held joints and cross-fades, the change made
-//! in rotations with pairs chosen live. The default `d = 1` (33 ms at 30 fps) comes from
+//! in rotations with pairs chosen live. The default `d = 0` (no delay) comes from
 //! `moodcast stream-fidelity` on the shared data (21 neutral clips × angry, happy, sad,
-//! against offline engine v2 with `--keep-timing`): the error is flat in d (0.977, 0.981,
-//! 0.973, 0.961 at d = 0, 1, 2, 4; 0.934 centred), so more delay buys nothing, and the
-//! jerk ratio is 1.18 at d = 0 and 1 (1.52 at d = 2); d = 1 keeps one real sample after
-//! the tap for the feet's contact speed.
+//! against offline engine v2 with `--keep-timing`): the error is flat in d (0.874, 0.875,
+//! 0.868, 0.864 at d = 0, 1, 2, 4; 0.851 centred), so delay buys nothing, and the jerk
+//! ratio is lowest at d = 0 (0.99; 1.04 at d = 1, 1.34 at d = 2); the feet, the hands and
+//! the cues measure the same at d = 0, 1 and 2 (`tests/stream_v2.rs`).
 //!
 //! The positional modes: the analysis window and their `d` come from the same command
 //! (the error against the positional offline transfer over the size of the style's
@@ -168,7 +168,7 @@ fn unreachable_defaults() -> StreamOptions {
         intensity: 1.0,
         mode: TransferMode::V2,
         window_s: 2.0,
-        latency_frames: 1,
+        latency_frames: 0,
         analysis_window: AnalysisWindow::default(),
         crossfade_s: 0.5,
         body_timeout_s: 1.0,
