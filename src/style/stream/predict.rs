@@ -219,21 +219,7 @@ impl SharedPredictor {
         }
         for (j, o) in out.iter_mut().enumerate() {
             let column = &self.response[j * self.max_steps..j * self.max_steps + w.len()];
-            // Four partial sums in f32 (the responses' precision), independent chains.
-            let mut acc = [0.0f32; 4];
-            let (mc, wc) = (column.chunks_exact(4), w.chunks_exact(4));
-            let rest: f32 = mc
-                .remainder()
-                .iter()
-                .zip(wc.remainder())
-                .map(|(m, x)| m * x)
-                .sum();
-            for (m4, w4) in mc.zip(wc) {
-                for ((a, m), x) in acc.iter_mut().zip(m4).zip(w4) {
-                    *a += m * x;
-                }
-            }
-            *o = ((acc[0] + acc[1]) + (acc[2] + acc[3]) + rest) as f64;
+            *o = column.iter().zip(w).map(|(m, x)| m * x).sum::<f32>() as f64;
         }
         true
     }

@@ -11,7 +11,7 @@
 //! costs a dot product per channel instead of a forward transform.
 
 use super::predict::{AR_ORDER, SharedPredictor};
-use super::window::WindowPlan;
+use super::window::{WindowPlan, dot4};
 use crate::style::spectrum::SpectrumError;
 use realfft::num_complex::Complex32;
 use realfft::{ComplexToReal, RealFftPlanner};
@@ -129,25 +129,7 @@ pub fn fold_window(
 /// `Σ older[i]·w[i] + Σ newer[i]·w[older.len() + i]`: a folded kernel applied to a ring.
 pub fn apply_folded(older: &[f64], newer: &[f64], folded: &[f64]) -> f64 {
     let (wa, wb) = folded.split_at(older.len().min(folded.len()));
-    dot(older, wa) + dot(newer, wb)
-}
-
-/// `Σ x·w` with four interleaved partial sums (independent chains vectorise).
-fn dot(x: &[f64], w: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 4];
-    let (xc, wc) = (x.chunks_exact(4), w.chunks_exact(4));
-    let rest: f64 = xc
-        .remainder()
-        .iter()
-        .zip(wc.remainder())
-        .map(|(a, b)| a * b)
-        .sum();
-    for (a4, b4) in xc.zip(wc) {
-        for ((s, a), b) in acc.iter_mut().zip(a4).zip(b4) {
-            *s += a * b;
-        }
-    }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + rest
+    dot4(older, wa) + dot4(newer, wb)
 }
 
 #[cfg(test)]

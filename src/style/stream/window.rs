@@ -473,16 +473,17 @@ where
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + rest
 }
 
-/// `Σ x·w` with four interleaved partial sums.
-pub(super) fn dot4(xs: &[f32], ws: &[f32]) -> f32 {
-    let mut acc = [0.0f32; 4];
+/// `Σ x·w` with four interleaved partial sums (f32 or f64).
+pub(super) fn dot4<T>(xs: &[T], ws: &[T]) -> T
+where
+    T: Copy + Default + std::ops::Mul<Output = T> + std::ops::AddAssign + std::ops::Add<Output = T>,
+{
+    let mut acc = [T::default(); 4];
     let (xc, wc) = (xs.chunks_exact(4), ws.chunks_exact(4));
-    let rest: f32 = xc
-        .remainder()
-        .iter()
-        .zip(wc.remainder())
-        .map(|(x, w)| x * w)
-        .sum();
+    let mut rest = T::default();
+    for (x, w) in xc.remainder().iter().zip(wc.remainder()) {
+        rest += *x * *w;
+    }
     for (x, w) in xc.zip(wc) {
         for i in 0..4 {
             acc[i] += x[i] * w[i];
