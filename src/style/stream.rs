@@ -30,9 +30,9 @@
 //! ([`v2`]): the same grid, delay, bodies, held joints and cross-fades, the change made
 //! in rotations with pairs chosen live. The default `d = 0` (no delay) comes from
 //! `moodcast stream-fidelity` on the shared data (21 neutral clips × angry, happy, sad,
-//! against offline engine v2 with `--keep-timing`): the error is flat in d (0.874, 0.875,
-//! 0.868, 0.864 at d = 0, 1, 2, 4; 0.851 centred), so delay buys nothing, and the jerk
-//! ratio is lowest at d = 0 (0.99; 1.04 at d = 1, 1.34 at d = 2); the feet, the hands and
+//! against offline engine v2 with `--keep-timing`): the error is flat in d (0.871, 0.872,
+//! 0.865, 0.861 at d = 0, 1, 2, 4; 0.851 centred), so delay buys nothing, and the jerk
+//! ratio is lowest at d = 0 (0.93; 0.99 at d = 1, 1.28 at d = 2); the feet, the hands and
 //! the cues measure the same at d = 0, 1 and 2 (`tests/stream_v2.rs`).
 //!
 //! The positional modes: the analysis window and their `d` come from the same command

@@ -11,9 +11,11 @@
 //!    running sum of their matrices; the window's chordal mean `M_s` is the rotation
 //!    nearest to that sum ([`math::nearest_rotation`], warm-started every frame). The
 //!    deviation channels (three per segment, radians; and the pelvis height, metres) are
-//!    log-maps about a reference rotation that follows the mean: when the mean has moved
-//!    more than [`REREFERENCE_RAD`] from it, that segment's rings are re-expressed about
-//!    the mean (one segment per frame at most), so the log-map stays in its linear range.
+//!    log-maps about a reference rotation that follows the segment's 10 s mean
+//!    ([`DESCRIPTOR_MEMORY_S`]): when that mean has moved more than [`REREFERENCE_RAD`]
+//!    from it, that segment's rings are re-expressed about it (one segment per frame at
+//!    most), so the log-map stays in its linear range; the slower mean re-expresses less
+//!    often than the window's own (jerk ratio 0.93 against 0.99 at d = 0).
 //! 3. Every [`CHOICE_EVERY_S`] the body's last seconds are compared with every training
 //!    action's neutral clip, as offline ([`choice`]); the chosen actions' pairs give per
 //!    channel and bin a log gain at the body's cadence (shrunk over the pairs,

@@ -130,8 +130,8 @@ pub struct V2Track {
     yaw_head: usize,
     yaw_sum: f64,
     last_yaw: f64,
-    /// Per segment: the running sum of the window's local rotation matrices, the
-    /// window's chordal mean and the deviations' reference.
+    /// Per segment: the running sum of the window's local rotation matrices and the
+    /// window's chordal mean.
     sums: Vec<DMat3>,
     pub(super) mean: Vec<DQuat>,
     /// Per segment: the mean local rotation of every sample over the last
@@ -139,6 +139,8 @@ pub struct V2Track {
     /// posture the deltas turn, as the offline transfer turns the whole clip's mean.
     pub(super) long_mean: Vec<DQuat>,
     long_count: usize,
+    /// Per segment: the rotation the deviations are log-maps about (it follows
+    /// `long_mean`, see `rereference_one`).
     pub(super) reference: Vec<DQuat>,
     reref_next: usize,
     /// Per channel: the deviation ring and its lagged sums.
@@ -489,9 +491,9 @@ impl V2Track {
         }
     }
 
-    /// Re-expresses one segment's deviations about its window mean when the mean has
-    /// moved more than [`REREFERENCE_RAD`] from their reference (one segment per sample,
-    /// in turn), and recomputes its matrix sum exactly (no drift).
+    /// Re-expresses one segment's deviations about its 10 s mean (`long_mean`) when that
+    /// mean has moved more than [`REREFERENCE_RAD`] from their reference (one segment per
+    /// sample, in turn), and recomputes its window's matrix sum exactly (no drift).
     fn rereference_one(&mut self, lay: &V2Layout) {
         let Some(&s) = lay
             .styled_segments
@@ -507,10 +509,10 @@ impl V2Track {
             sum += DMat3::from_quat(self.local[k * segs + s]);
         }
         self.sums[s] = sum;
-        if self.reference[s].angle_between(self.mean[s]) <= REREFERENCE_RAD {
+        if self.reference[s].angle_between(self.long_mean[s]) <= REREFERENCE_RAD {
             return;
         }
-        self.reference[s] = self.mean[s];
+        self.reference[s] = self.long_mean[s];
         let Some(si) = lay.styled_index[s] else {
             return;
         };
