@@ -189,21 +189,26 @@ impl StyleMix {
     /// (the frame tag's `fading`); `None` with one style or none. Allocates nothing.
     pub fn fading_tag(&self) -> Option<(Arc<str>, f32)> {
         let first = strongest(&self.current)?;
-        self.current
+        let others = self
+            .current
             .iter()
-            .filter(|t| !Arc::ptr_eq(&t.style, &first.style) && t.coef > 0.0)
-            .fold(None::<&Term>, |best, t| match best {
-                Some(b) if b.coef >= t.coef => Some(b),
-                _ => Some(t),
-            })
-            .map(|t| (t.style.name.clone(), t.coef as f32))
+            .filter(|t| !Arc::ptr_eq(&t.style, &first.style) && t.coef > 0.0);
+        strongest_by(others, |t| t.coef).map(|t| (t.style.name.clone(), t.coef as f32))
     }
 }
 
 /// The term with the largest coefficient (the first of equals), if any.
 pub fn strongest(terms: &[Term]) -> Option<&Term> {
-    terms.iter().fold(None::<&Term>, |best, t| match best {
-        Some(b) if b.coef >= t.coef => Some(b),
+    strongest_by(terms, |t| t.coef)
+}
+
+/// The item with the largest `coef` (the first of equals), if any. Allocates nothing.
+pub fn strongest_by<'a, T>(
+    items: impl IntoIterator<Item = &'a T>,
+    coef: impl Fn(&T) -> f64,
+) -> Option<&'a T> {
+    items.into_iter().fold(None, |best, t| match best {
+        Some(b) if coef(b) >= coef(t) => Some(b),
         _ => Some(t),
     })
 }

@@ -15,7 +15,7 @@ use crate::style::rotations::change::{
 };
 use crate::style::rotations::pose::log;
 use crate::style::spectrum::{SpectrumError, hann};
-use crate::style::stream::mix::Term;
+use crate::style::stream::mix::{Term, strongest_by};
 use crate::style::stream::predict::SharedPredictor;
 use crate::style::stream::window::{AnalysisWindow, WindowPlan, WindowScratch};
 use glam::DVec3;
@@ -408,14 +408,11 @@ impl V2Track {
 
     /// The chosen actions' names for the strongest style in effect, nearest first.
     pub fn chosen_names(&self) -> impl Iterator<Item = &str> {
-        let strongest = self
+        let candidates = self
             .terms
             .iter()
-            .filter(|t| t.style.is_some() && t.chosen_once)
-            .fold(None::<&TermTables>, |best, t| match best {
-                Some(b) if b.coef >= t.coef => Some(b),
-                _ => Some(t),
-            });
+            .filter(|t| t.style.is_some() && t.chosen_once);
+        let strongest = strongest_by(candidates, |t| t.coef);
         strongest.into_iter().flat_map(|t| {
             let live = t.style.as_ref().and_then(|s| s.v2.as_deref());
             t.chosen[..t.n_chosen]
