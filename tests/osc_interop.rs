@@ -42,16 +42,38 @@ fn expected(flag: &str, frames: &[Frame], sk: &Skeleton) -> Vec<Msg> {
 }
 
 /// Sends the frames through a real sink built from `--osc 127.0.0.1:PORT,flag`.
-fn stream(port: u16, flag: &str, frames: &[Frame], sk: &Skeleton) {
+/// Sends `frames` to `port`, calling `after_frame(k)` after frame `k`; then checks the
+/// sink counted every frame and no send error.
+fn stream_to(
+    port: u16,
+    flag: &str,
+    frames: &[Frame],
+    sk: &Skeleton,
+    mut after_frame: impl FnMut(usize),
+) {
     let c = SinkConfig::parse_flag(&format!("127.0.0.1:{port},{flag}")).unwrap();
     let mut s = sink::build(&c).unwrap();
-    for f in frames {
+    for (k, f) in frames.iter().enumerate() {
         s.send(f, sk);
-        std::thread::sleep(Duration::from_millis(1));
+        after_frame(k);
     }
     let st = s.stats();
     assert_eq!(st.send_errors, 0, "{}: {st:?}", s.label());
     assert_eq!(st.frames, frames.len() as u64);
+}
+
+/// Streams to a peer that prints one line per message, after each frame waiting (up to
+/// 10 s) until the peer has printed what the frames so far should give: a peer starved
+/// of CPU by the tests beside it then cannot lose datagrams to a full socket buffer. A
+/// datagram really lost still fails the count in `assert_same`.
+fn stream(peer: &mut Peer, flag: &str, frames: &[Frame], sk: &Skeleton) {
+    let mut in_step = true;
+    stream_to(peer.port, flag, frames, sk, |k| {
+        if in_step {
+            let due = expected(flag, &frames[..=k], sk).len();
+            in_step = peer.wait_for_count(due, Duration::from_secs(10));
+        }
+    });
 }
 
 fn via_oscdump(flag: &str, frames: &[Frame]) -> Option<Vec<Msg>> {
@@ -62,7 +84,7 @@ fn via_oscdump(flag: &str, frames: &[Frame]) -> Option<Vec<Msg>> {
     )?;
     let sk = Skeleton::kinect_v2();
     let mut peer = oscdump();
-    stream(peer.port, flag, frames, &sk);
+    stream(&mut peer, flag, frames, &sk);
     let got = parse_oscdump(&peer.stop());
     let want = expected(flag, frames, &sk);
     assert_same(&want, &got, 1e-6, &format!("oscdump ({flag})"));
@@ -87,7 +109,7 @@ fn via_python(flag: &str, frames: &[Frame]) -> Option<Vec<Msg>> {
     )?;
     let sk = Skeleton::kinect_v2();
     let mut peer = python_osc();
-    stream(peer.port, flag, frames, &sk);
+    stream(&mut peer, flag, frames, &sk);
     let got = parse_python(&peer.stop());
     let want = expected(flag, frames, &sk);
     let msgs: Vec<Msg> = got.iter().map(|(_, m)| m.clone()).collect();
@@ -276,7 +298,9 @@ fn vmc_stream_parses_in_vmcp() {
     peer.seen.clear();
     let frames = frames(8, 1);
     let sk = Skeleton::kinect_v2();
-    stream(port, "vmc", &frames, &sk);
+    stream_to(port, "vmc", &frames, &sk, |_| {
+        std::thread::sleep(Duration::from_millis(1))
+    });
     let lines = peer.stop();
     let events: Vec<serde_json::Value> = lines
         .iter()

@@ -113,6 +113,27 @@ impl Peer {
         }
     }
 
+    /// Reads lines until the peer has printed `count` lines besides the test's own
+    /// (`/moodcast/test/…`) or `timeout` passes; true when it has. A sender that waits
+    /// for this between bursts cannot overrun the peer's socket buffer while the peer is
+    /// starved of CPU (loopback UDP drops what a full buffer cannot take).
+    pub fn wait_for_count(&mut self, count: usize, timeout: Duration) -> bool {
+        let printed = |seen: &[String]| {
+            seen.iter()
+                .filter(|l| !l.contains("/moodcast/test/"))
+                .count()
+        };
+        let end = Instant::now() + timeout;
+        while printed(&self.seen) < count {
+            let left = end.saturating_duration_since(Instant::now());
+            match self.lines.recv_timeout(left) {
+                Ok(line) => self.seen.push(line),
+                Err(_) => return false,
+            }
+        }
+        true
+    }
+
     /// Sends `address` (no arguments) to the peer until it shows up in its output.
     pub fn probe_until_ready(&mut self, address: &str, shows: impl Fn(&str) -> bool) {
         let s = UdpSocket::bind("127.0.0.1:0").unwrap();
