@@ -210,12 +210,7 @@ impl V2Track {
     /// (normalised quaternion average, the chordal mean for nearby orientations).
     fn remember_posture(&mut self, w: f64) {
         for (m, &b) in self.posture_memory.iter_mut().zip(&self.body_mean) {
-            let b = if m.dot(b) < 0.0 { -b } else { b };
-            *m = if w >= 1.0 {
-                b
-            } else {
-                (*m * (1.0 - w) + b * w).normalize()
-            };
+            *m = m.lerp(b, w);
         }
     }
 

@@ -363,9 +363,7 @@ impl V2Track {
                 self.long_mean[s] = l;
             } else {
                 let w = 1.0 / (self.long_count + 1).min(lay.long_mean_samples) as f64;
-                let m = self.long_mean[s];
-                let l_near = if m.dot(l) < 0.0 { -l } else { l };
-                self.long_mean[s] = (m * (1.0 - w) + l_near * w).normalize();
+                self.long_mean[s] = self.long_mean[s].lerp(l, w);
                 self.sums[s] += DMat3::from_quat(l) - DMat3::from_quat(old);
                 self.mean[s] = nearest_rotation(&self.sums[s], n as f64, self.mean[s], 2);
             }
