@@ -7,6 +7,7 @@
 //! angle, each over its median across the actions), and the `k` nearest actions' pairs
 //! give the body's gains. Everything works in buffers made once.
 
+use super::math::nearest_rotation;
 use super::prepared::{LiveStyle, MAX_ACTIONS, MAX_PAIRS};
 use super::track::{TermTables, V2Track, cadence_fft_len, descriptor_bins};
 use super::{V2Channel, V2Layout};
@@ -18,11 +19,15 @@ use crate::style::spectrum::{SpectrumError, hann};
 use crate::style::stream::mix::{Term, strongest_by};
 use crate::style::stream::predict::SharedPredictor;
 use crate::style::stream::window::{AnalysisWindow, WindowPlan, WindowScratch};
-use glam::DVec3;
+use glam::{DMat3, DVec3};
 use realfft::num_complex::Complex64;
 use realfft::{RealFftPlanner, RealToComplex};
 use ringbuf::traits::Consumer;
 use std::sync::Arc;
+
+/// Power iterations for a window's chordal mean at a choice, started from the last
+/// choice's mean (0.5 s old).
+const MEAN_ITERATIONS: usize = 16;
 
 /// Plans and buffers the stage shares between its bodies' choices.
 pub struct ChoiceTools {
@@ -214,9 +219,17 @@ impl V2Track {
         }
     }
 
-    /// The body means of the window means (body frame: heading removed).
+    /// Each segment's window mean (the chordal mean of its ring of local rotations,
+    /// warm-started from the last choice's) and their body means (body frame: heading
+    /// removed).
     fn update_body_means(&mut self, lay: &V2Layout) {
+        let (n, segs) = (lay.n, lay.segments());
         for (s, seg) in lay.tree.segments.iter().enumerate() {
+            let mut sum = DMat3::ZERO;
+            for k in 0..n {
+                sum += DMat3::from_quat(self.local[k * segs + s]);
+            }
+            self.mean[s] = nearest_rotation(&sum, n as f64, self.mean[s], MEAN_ITERATIONS);
             self.body_mean[s] = match seg.parent {
                 Some(p) => self.body_mean[p] * self.mean[s],
                 None => self.mean[s],

@@ -1,14 +1,14 @@
 //! Small numerical pieces of the live engine v2, each allocation-free: the rotation
-//! nearest to a sum of rotation matrices (the window's chordal mean, updated every
-//! frame from a running sum) and a running median of a bone's length.
+//! nearest to a sum of rotation matrices (a window's chordal mean, made at each choice)
+//! and a running median of a bone's length.
 
 use glam::{DMat3, DQuat, DVec4};
 
 /// The rotation nearest (Frobenius) to `sum`, a sum of rotation matrices: the chordal
 /// mean. Found as the dominant eigenvector of Horn's symmetric 4×4 matrix of `sum` by a
-/// few power iterations started from `warm` (last frame's mean: the window moves by one
-/// sample, so two iterations reach rounding). `count` is the number of rotations summed
-/// (it shifts the spectrum positive).
+/// few power iterations started from `warm` (an earlier mean of the same window: the
+/// nearer it is, the fewer iterations). `count` is the number of rotations summed (it
+/// shifts the spectrum positive).
 pub fn nearest_rotation(sum: &DMat3, count: f64, warm: DQuat, iterations: usize) -> DQuat {
     // Horn (1987): for M = Σ R_i, the quaternion q maximising tr(R(q)ᵀ M) is the top
     // eigenvector of K below (M's columns are x_axis, y_axis, z_axis).

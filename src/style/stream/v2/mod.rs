@@ -7,10 +7,10 @@
 //!    [`crate::style::rotations::pose`] (swing from a fixed T-pose rest direction, frames
 //!    built where a side reference exists). The heading (yaw of the hip line) is removed
 //!    from the pelvis with a causal moving average over [`HEADING_SMOOTHING_S`].
-//! 2. Each segment's local rotations of the last `n` samples are kept in a ring with the
-//!    running sum of their matrices; the window's chordal mean `M_s` is the rotation
-//!    nearest to that sum ([`math::nearest_rotation`], warm-started every frame). The
-//!    deviation channels (three per segment, radians; and the pelvis height, metres) are
+//! 2. Each segment's local rotations of the last `n` samples are kept in a ring (their
+//!    chordal mean, the rotation nearest to the sum of their matrices,
+//!    [`math::nearest_rotation`], is made at each choice, for the descriptor's posture).
+//!    The deviation channels (three per segment, radians; and the pelvis height, metres) are
 //!    log-maps about a reference rotation that follows the segment's 10 s mean
 //!    ([`DESCRIPTOR_MEMORY_S`]): when that mean has moved more than [`REREFERENCE_RAD`]
 //!    from it, that segment's rings are re-expressed about it (one segment per frame at
@@ -61,7 +61,7 @@ pub const CHOICE_EVERY_S: f64 = 0.5;
 pub const DESCRIPTOR_MEMORY_S: f64 = 10.0;
 /// Seconds over which the heading is averaged (causally).
 pub const HEADING_SMOOTHING_S: f64 = 1.0;
-/// A segment's deviations are re-expressed about its window mean once the mean has
+/// A segment's deviations are re-expressed about its 10 s mean once that mean has
 /// moved this far from their reference, radians (about 6°).
 pub const REREFERENCE_RAD: f64 = 0.1;
 /// A bone length this far from its running median (a fraction) counts as a jump.

@@ -1,8 +1,8 @@
 //! One body's live engine v2 state: the rings of its segment rotations and deviation
-//! channels, the running window means, heading, bone medians, feet and the tables of
+//! channels, the 10 s mean postures, heading, bone medians, feet and the tables of
 //! the styles in effect. Made once per slot; nothing here allocates per frame.
 
-use super::math::{BoneMedian, nearest_rotation};
+use super::math::BoneMedian;
 use super::{
     BONE_JUMP, BONE_JUMP_FRAMES, BONE_JUMP_MIN_SAMPLES, MAX_PAIRS_K, REREFERENCE_RAD, V2Layout,
 };
@@ -12,7 +12,7 @@ use crate::style::stream::body::{Ring, push_sample};
 use crate::style::stream::library::PreparedStyle;
 use crate::style::stream::mix::MAX_TERMS;
 use crate::style::stream::predict::{LagSums, SharedPredictor};
-use glam::{DMat3, DQuat, DVec3};
+use glam::{DQuat, DVec3};
 use ringbuf::traits::{Consumer, RingBuffer};
 use std::sync::Arc;
 
@@ -130,9 +130,8 @@ pub struct V2Track {
     yaw_head: usize,
     yaw_sum: f64,
     last_yaw: f64,
-    /// Per segment: the running sum of the window's local rotation matrices and the
-    /// window's chordal mean.
-    sums: Vec<DMat3>,
+    /// Per segment: the window's chordal mean, made at each choice (its only reader)
+    /// and warm-starting the next.
     pub(super) mean: Vec<DQuat>,
     /// Per segment: the mean local rotation of every sample over the last
     /// [`super::DESCRIPTOR_MEMORY_S`] (equally weighted while the body is younger): the
@@ -240,7 +239,6 @@ impl V2Track {
             yaw_head: 0,
             yaw_sum: 0.0,
             last_yaw: 0.0,
-            sums: vec![DMat3::ZERO; segs],
             mean: vec![DQuat::IDENTITY; segs],
             long_mean: vec![DQuat::IDENTITY; segs],
             long_count: 0,
@@ -354,18 +352,14 @@ impl V2Track {
                 None => turn * self.global[s],
             }
             .normalize();
-            let old = self.local[i * segs + s];
             self.local[i * segs + s] = l;
             if start {
-                self.sums[s] = DMat3::from_quat(l) * n as f64;
                 self.mean[s] = l;
                 self.reference[s] = l;
                 self.long_mean[s] = l;
             } else {
                 let w = 1.0 / (self.long_count + 1).min(lay.long_mean_samples) as f64;
                 self.long_mean[s] = self.long_mean[s].lerp(l, w);
-                self.sums[s] += DMat3::from_quat(l) - DMat3::from_quat(old);
-                self.mean[s] = nearest_rotation(&self.sums[s], n as f64, self.mean[s], 2);
             }
         }
         self.long_count = if start {
@@ -491,7 +485,7 @@ impl V2Track {
 
     /// Re-expresses one segment's deviations about its 10 s mean (`long_mean`) when that
     /// mean has moved more than [`REREFERENCE_RAD`] from their reference (one segment per
-    /// sample, in turn), and recomputes its window's matrix sum exactly (no drift).
+    /// sample, in turn).
     fn rereference_one(&mut self, lay: &V2Layout) {
         let Some(&s) = lay
             .styled_segments
@@ -502,11 +496,6 @@ impl V2Track {
         self.reref_next = self.reref_next.wrapping_add(1);
         let n = lay.n;
         let segs = lay.segments();
-        let mut sum = DMat3::ZERO;
-        for k in 0..n {
-            sum += DMat3::from_quat(self.local[k * segs + s]);
-        }
-        self.sums[s] = sum;
         if self.reference[s].angle_between(self.long_mean[s]) <= REREFERENCE_RAD {
             return;
         }
