@@ -82,13 +82,18 @@ fn users_appear_calibrate_are_tracked_and_leave_with_the_played_joint_values() {
     let mut source = KinectSource::open_with(&config(&redist, "Dummy"), quick())
         .expect("open through the double");
     // Other tests of this process open trackers (and change directory for a moment) in
-    // parallel: the working directory must come back to where it was.
-    let restored = (0..200).any(|_| {
-        std::env::current_dir().unwrap() == cwd || {
-            std::thread::sleep(Duration::from_millis(5));
-            false
+    // parallel, one of them 600 in a row: the working directory must come back to where
+    // it was, at the latest when they are done (20 s is far beyond their few seconds).
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let restored = loop {
+        if std::env::current_dir().unwrap() == cwd {
+            break true;
         }
-    });
+        if Instant::now() > deadline {
+            break false;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
     assert!(restored, "the working directory is restored");
     assert!(source.describe().contains("Dummy"), "{}", source.describe());
     assert_eq!(source.skeleton().len(), 15);
