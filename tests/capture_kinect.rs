@@ -78,7 +78,11 @@ fn users_appear_calibrate_are_tracked_and_leave_with_the_played_joint_values() {
         "rate_hz 100\ncalibration_frames 2\ncalibration_error_frames 1\nexpect_uri Dummy",
     );
     let hooks = redist.hooks();
-    let cwd = std::env::current_dir().unwrap();
+    // Where cargo runs the tests (the package root). Not read from `current_dir` here: a
+    // test beside this one may be inside NiTE2's data folder at this very moment.
+    let cwd = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .canonicalize()
+        .unwrap();
     let mut source = KinectSource::open_with(&config(&redist, "Dummy"), quick())
         .expect("open through the double");
     // Other tests of this process open trackers (and change directory for a moment) in
@@ -86,7 +90,7 @@ fn users_appear_calibrate_are_tracked_and_leave_with_the_played_joint_values() {
     // it was, at the latest when they are done (20 s is far beyond their few seconds).
     let deadline = Instant::now() + Duration::from_secs(20);
     let restored = loop {
-        if std::env::current_dir().unwrap() == cwd {
+        if std::env::current_dir().and_then(|d| d.canonicalize()).ok() == Some(cwd.clone()) {
             break true;
         }
         if Instant::now() > deadline {
@@ -94,7 +98,12 @@ fn users_appear_calibrate_are_tracked_and_leave_with_the_played_joint_values() {
         }
         std::thread::sleep(Duration::from_millis(5));
     };
-    assert!(restored, "the working directory is restored");
+    assert!(
+        restored,
+        "the working directory is restored to {}: it is {:?}",
+        cwd.display(),
+        std::env::current_dir()
+    );
     assert!(source.describe().contains("Dummy"), "{}", source.describe());
     assert_eq!(source.skeleton().len(), 15);
     let scene = nite_double::scene();

@@ -328,10 +328,6 @@ fn mapped_path(name: &str) -> Option<PathBuf> {
         .map(PathBuf::from)
 }
 
-/// Guards the working directory, which all threads share, while NiTE2 runs in its data
-/// folder.
-static CWD_LOCK: Mutex<()> = Mutex::new(());
-
 impl NiteLibrary {
     /// Runs `f` in NiTE2's data folder ([`NiteLibrary::data_dir`]), restoring the working
     /// directory after. The folder is chosen and entered under one process-wide lock:
@@ -339,7 +335,8 @@ impl NiteLibrary {
     /// borrowed for a moment (two trackers starting at once then read each other's
     /// data).
     fn in_data_dir<T>(&self, f: impl FnOnce() -> T) -> Result<T, NiteError> {
-        let _lock = CWD_LOCK.lock().unwrap_or_else(|e| e.into_inner());
+        // The lock OpenNI2's initialization takes too: it changes directory as well.
+        let _lock = openni::working_directory();
         let Some(dir) = self.data_dir()? else {
             return Ok(f());
         };

@@ -261,6 +261,18 @@ fn lifecycle() -> std::sync::MutexGuard<'static, ()> {
     LIFECYCLE.lock().unwrap_or_else(|e| e.into_inner())
 }
 
+/// Guards the working directory, which all threads share. `oniInitialize` changes it to
+/// OpenNI2's driver folder while it loads the drivers (and back after), and NiTE2 runs in
+/// its data folder (`nite`): one of them starting while the other is inside its folder
+/// would save that folder as the one to return to, and leave the process there.
+static WORKING_DIRECTORY: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Holds the working directory for a call that changes it (see [`WORKING_DIRECTORY`]).
+/// Taken after the life-cycle lock where both are needed.
+pub(crate) fn working_directory() -> std::sync::MutexGuard<'static, ()> {
+    WORKING_DIRECTORY.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 struct Context;
 
 impl Drop for Context {
@@ -289,6 +301,8 @@ impl OpenNi {
     /// `oniInitialize(ONI_API_VERSION)`: loads the drivers.
     pub fn initialize() -> Result<OpenNi, OpenNiError> {
         let _lock = lifecycle();
+        // It loads the drivers from within their folder.
+        let _cwd = working_directory();
         // SAFETY: plain C call; the API version comes from the headers we were built with.
         let status = unsafe { sys::oniInitialize(sys::ONI_API_VERSION) };
         if status != sys::ONI_STATUS_OK {
