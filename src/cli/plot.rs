@@ -54,19 +54,27 @@ pub enum PlotCommand {
 }
 
 /// Draw the confusion matrix of a recognition run: a row per style given to the
-/// transfer, a column per real clip the output came out nearest to, shaded by share of
-/// the row, the diagonal (recognised) outlined.
+/// transfer, a column per real clip (or, for the new-performer protocol, real change)
+/// the output came out nearest to, shaded by share of the row, the diagonal
+/// (recognised) outlined.
 ///
-/// Example:
+/// Examples:
 ///   moodcast evaluate --data ../shared/data/bandai-namco-dataset-1 --json > eval.json
 ///   moodcast plot confusion eval.json --mode v2 --out confusion-v2.png
+///   moodcast evaluate --new-performer ../shared/data/bandai-namco-dataset-2 --no-loao --json > np.json
+///   moodcast plot confusion np.json --key new_performer --mode live-v2 --out np-live-v2.png
 #[derive(Debug, clap::Args)]
 pub struct ConfusionArgs {
     /// The JSON that `moodcast evaluate --json` printed.
     pub evaluation: PathBuf,
-    /// The mode whose matrix to draw (v2, positions, thesis, none).
+    /// The mode whose matrix to draw (v2, positions, thesis, none; for the new-performer
+    /// protocol also live-v2, live-positions).
     #[arg(long, default_value = "v2")]
     pub mode: String,
+    /// Which measure's matrices: `recognition` (leave one action out) or
+    /// `new_performer` (default: recognition when the JSON has it, else new_performer).
+    #[arg(long, value_name = "KEY")]
+    pub key: Option<String>,
     /// Output .png.
     #[arg(long, short = 'o', value_name = "FILE")]
     pub out: PathBuf,
@@ -80,13 +88,31 @@ fn plot_confusion(args: &ConfusionArgs) -> anyhow::Result<()> {
     let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
         anyhow::anyhow!("{name}: not JSON ({e}); expected what `moodcast evaluate --json` prints")
     })?;
-    let r = &v["recognition"];
-    let strings = |key: &str| -> anyhow::Result<Vec<String>> {
-        r[key]
+    let measure = match &args.key {
+        Some(k) => k.as_str(),
+        None if v["recognition"].is_object() || !v["new_performer"].is_object() => "recognition",
+        None => "new_performer",
+    };
+    if !matches!(measure, "recognition" | "new_performer") {
+        anyhow::bail!("--key {measure}: expected recognition or new_performer");
+    }
+    let r = &v[measure];
+    let strings =
+        |key: &str| -> anyhow::Result<Vec<String>> {
+            r[key]
             .as_array()
             .map(|a| a.iter().filter_map(|s| s.as_str().map(String::from)).collect())
-            .ok_or_else(|| anyhow::anyhow!("{name}: no recognition.{key}; was it made by `moodcast evaluate --json` without --no-recognition?"))
-    };
+            .ok_or_else(|| {
+                let how = if measure == "recognition" {
+                    "without --no-recognition or --no-loao"
+                } else {
+                    "with --new-performer DIR"
+                };
+                anyhow::anyhow!(
+                    "{name}: no {measure}.{key}; was it made by `moodcast evaluate --json` {how}?"
+                )
+            })
+        };
     let (rows, columns) = (strings("styles")?, strings("labels")?);
     let m = r["confusion"][&args.mode].as_array().ok_or_else(|| {
         let modes: Vec<String> = r["confusion"]
@@ -107,7 +133,11 @@ fn plot_confusion(args: &ConfusionArgs) -> anyhow::Result<()> {
                 .unwrap_or_default()
         })
         .collect();
-    let title = format!("recognition, {}: given -> nearest", args.mode);
+    let title = if measure == "recognition" {
+        format!("recognition, {}: given -> nearest", args.mode)
+    } else {
+        format!("new performer, {}: given -> nearest", args.mode)
+    };
     let s = plots::plot_confusion(&title, &rows, &columns, &counts, &args.out)?;
     tracing::info!("wrote {}: {}x{} pixels", s.path, s.width, s.height);
     Ok(())

@@ -1,11 +1,14 @@
 //! Spectral style transfer (DESIGN.md, "The spectral transfer").
 
+pub mod action_check;
+pub mod action_kept;
 pub mod classes;
 pub mod evaluate;
 pub mod features;
 pub mod follow;
 pub mod learn;
 pub mod model;
+pub mod new_performer;
 pub mod period;
 pub mod recognition;
 pub mod rotations;

@@ -133,7 +133,7 @@ pub struct Recognition {
 }
 
 /// The distance of `out`'s cues to `clip`'s, each over its `sd`.
-fn cue_distance(out: &Features, clip: &Features, cues: &[(Cue, f64)]) -> f64 {
+pub(crate) fn cue_distance(out: &Features, clip: &Features, cues: &[(Cue, f64)]) -> f64 {
     cues.iter()
         .filter_map(|&(cue, sd)| Some(((out.get(cue)? - clip.get(cue)?) / sd).powi(2)))
         .sum::<f64>()
@@ -141,7 +141,7 @@ fn cue_distance(out: &Features, clip: &Features, cues: &[(Cue, f64)]) -> f64 {
 }
 
 /// The cues every real clip has and that vary over them, with their standard deviation.
-fn usable_cues(real: &[Features]) -> Vec<(Cue, f64)> {
+pub(crate) fn usable_cues(real: &[Features]) -> Vec<(Cue, f64)> {
     Cue::ALL
         .iter()
         .filter_map(|&cue| {
@@ -156,7 +156,7 @@ fn usable_cues(real: &[Features]) -> Vec<(Cue, f64)> {
 }
 
 /// The rank of `target` (1 = nearest) and the nearest label.
-fn rank_of(
+pub(crate) fn rank_of(
     out: &Features,
     real: &[Features],
     labels: &[String],

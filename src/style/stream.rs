@@ -746,6 +746,35 @@ pub fn stream_clip(clip: &Clip, options: &StreamOptions) -> Result<Clip, StreamE
     Ok(out)
 }
 
+/// [`stream_clip`] with a style held in memory (a model just learned, never written to
+/// a file): `model` is prepared into the stage's library under its name and applied
+/// from the first frame, settled (no fade from neutral), whatever `options.emotion` says.
+pub fn stream_clip_with_model(
+    clip: &Clip,
+    options: &StreamOptions,
+    model: &crate::style::model::StyleModel,
+) -> Result<Clip, StreamError> {
+    let neutral = StreamOptions {
+        emotion: library::NEUTRAL.into(),
+        ..options.clone()
+    };
+    let mut stage = StreamStage::new(clip.skeleton.clone(), clip.effective_rate_hz(), &neutral)?;
+    let style = stage.library.insert(&model.name, model)?;
+    stage.set_style(Some(style));
+    stage.mix = StyleMix::new(
+        stage.mix.target().cloned(),
+        options.intensity,
+        options.crossfade_s,
+    );
+    stage.rebuild_effects();
+    let mut out = clip.clone();
+    for f in &mut out.frames {
+        stage.process(f);
+    }
+    out.source = format!("{} (streamed: {})", clip.source, stage.describe());
+    Ok(out)
+}
+
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
