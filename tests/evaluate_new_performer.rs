@@ -4,7 +4,7 @@
 //! each, the change each output makes ranked against dataset-1's real walk-left /
 //! walk-right changes.
 //!
-//! Structure only (no ordering of the modes yet): the library protocol on all 18 walks
+//! The structure, and engine v2 ahead of positions and thesis offline: the library protocol on all 18 walks
 //! (54 cases per mode over angry, happy and sad, 252 over the 14 styles; about 15 s in
 //! release), the same as `moodcast evaluate --new-performer
 //! ../shared/data/bandai-namco-dataset-2 --no-loao`; the CLI on a folder of one walk,
@@ -96,6 +96,16 @@ fn every_mode_ranks_every_walk_and_style() {
                 .any(|a| a == "walk-left" || a == "walk-right"),
             "{case:?}"
         );
+    }
+    // Engine v2 carries over to the new performers better than the positional transfer
+    // and the thesis' (issue 20: one gain per segment for its three axes), on the
+    // emotions and on the 14 styles.
+    for styles in ["emotions", "all"] {
+        let v2 = r.row("v2", styles).unwrap().recognised;
+        for other in ["positions", "thesis"] {
+            let o = r.row(other, styles).unwrap().recognised;
+            assert!(v2 > o, "{styles}: v2 {v2} recognised, {other} {o}");
+        }
     }
     // The table names every mode and style.
     let table = r.table();

@@ -25,6 +25,8 @@ use std::time::Duration;
 /// training actions most like what the body does (chosen every 0.5 s: "pairs 1: like
 /// walk-left" in the status); the output shows the newest frame (--latency 0, the
 /// default: the window's future is predicted) or the motion of --latency frames ago.
+/// Each styled wrist stays within 0.25 m of the performer's, relative to the shoulder:
+/// the avatar waves when the performer waves, and only then.
 /// --mode positions streams the positional transfer (best at --latency 4). While it
 /// runs, the emotion, intensity and bypass change smoothly (--crossfade) from keys 0-9 + - b on a terminal, or from OSC on
 /// 127.0.0.1:--control-port (default 9100):

@@ -21,7 +21,9 @@ training actions are compared with the input (spectra and posture of their neutr
 the --pairs-k nearest are used: their log amplitude gains, read at frequencies scaled by each \
 clip's stride rate, change the deviations' spectra (phase kept), their posture changes turn the \
 mean posture, their cadence and speed ratios change the tempo and the travel (--keep-timing \
-keeps the input's), and the feet stay planted where the input's were. Forward kinematics uses \
+keeps the input's), and the feet stay planted where the input's were. The action is kept: \
+each wrist stays within 0.25 m of the input's, relative to its shoulder (a style makes a wave \
+sharper or bigger, never an arm raised that the input keeps down). Forward kinematics uses \
 the input's own bones, heading and path. --mode positions is the positional transfer that was \
 the default before (amplitude differences of joint positions in the body-local frame), --mode \
 thesis is Deb 2017's Algorithm 1 exactly, --mode ratio multiplies positional amplitudes.

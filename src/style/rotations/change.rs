@@ -112,12 +112,11 @@ pub fn cadence_factor_values(
 /// factors). `None` when a pair lacks the channel.
 pub type ChannelSources = Vec<(Vec<f64>, Vec<f64>, (f64, f64))>;
 
-/// The channel sources of segment `name`, axis `axis` (0..3), or the pelvis height
-/// (`name = None`).
+/// The channel sources of segment `name` (one for its three axes: their
+/// [`segment_amplitude`]), or the pelvis height (`name = None`).
 pub fn channel_sources(
     pairs: &[Pair],
     name: Option<&str>,
-    axis: usize,
     input_cadence_hz: Option<f64>,
 ) -> Option<ChannelSources> {
     pairs
@@ -125,16 +124,29 @@ pub fn channel_sources(
         .map(|p| {
             let (s, n) = match name {
                 Some(name) => (
-                    p.styled.spectra.get(name)?[axis].as_slice(),
-                    p.neutral.spectra.get(name)?[axis].as_slice(),
+                    segment_amplitude(p.styled.spectra.get(name)?),
+                    segment_amplitude(p.neutral.spectra.get(name)?),
                 ),
                 None => (
-                    p.styled.height_spectrum.as_slice(),
-                    p.neutral.height_spectrum.as_slice(),
+                    p.styled.height_spectrum.clone(),
+                    p.neutral.height_spectrum.clone(),
                 ),
             };
-            Some((s.to_vec(), n.to_vec(), cadence_factors(p, input_cadence_hz)))
+            Some((s, n, cadence_factors(p, input_cadence_hz)))
         })
+        .collect()
+}
+
+/// A segment's amplitude spectrum over its three deviation axes, per bin
+/// `sqrt(A_x² + A_y² + A_z²)` (radians): the gains are read from it, one per segment and
+/// bin for all three axes. Per-axis gains split the swing by how the training actor
+/// carried the limb; a performer whose arm hangs or swings differently shares the same
+/// swing differently among the axes and got another change (issue 20: the new-performer
+/// protocol went from 18/54 to 36/54 on the emotions, leave-one-action-out 38 to 39/126).
+pub fn segment_amplitude(axes: &[Vec<f64>]) -> Vec<f64> {
+    let n = axes.iter().map(|a| a.len()).min().unwrap_or(0);
+    (0..n)
+        .map(|k| axes.iter().map(|a| a[k] * a[k]).sum::<f64>().sqrt())
         .collect()
 }
 

@@ -37,32 +37,41 @@ impl Leg {
             (K::HipRight, K::KneeRight, K::AnkleRight),
         ]
         .iter()
-        .filter_map(|&(h, k, a)| {
-            let (hip, knee, ankle) = (
-                skeleton.kinect_index(h)?,
-                skeleton.kinect_index(k)?,
-                skeleton.kinect_index(a)?,
-            );
-            let below_ankle = (0..skeleton.len())
-                .filter(|&u| {
-                    let mut cur = skeleton.joints()[u].parent;
-                    while let Some(p) = cur {
-                        if p == ankle {
-                            return true;
-                        }
-                        cur = skeleton.joints()[p].parent;
-                    }
-                    false
-                })
-                .collect();
-            Some(Leg {
-                hip,
-                knee,
-                ankle,
-                below_ankle,
-            })
-        })
+        .filter_map(|&(h, k, a)| Leg::chain(skeleton, h, k, a))
         .collect()
+    }
+
+    /// The two-bone chain `root → middle → end` of `skeleton` (Kinect joints), with every
+    /// joint below `end`; `None` when one of the three is not mapped.
+    pub fn chain(
+        skeleton: &Skeleton,
+        root: KinectJoint,
+        middle: KinectJoint,
+        end: KinectJoint,
+    ) -> Option<Leg> {
+        let (hip, knee, ankle) = (
+            skeleton.kinect_index(root)?,
+            skeleton.kinect_index(middle)?,
+            skeleton.kinect_index(end)?,
+        );
+        let below_ankle = (0..skeleton.len())
+            .filter(|&u| {
+                let mut cur = skeleton.joints()[u].parent;
+                while let Some(p) = cur {
+                    if p == ankle {
+                        return true;
+                    }
+                    cur = skeleton.joints()[p].parent;
+                }
+                false
+            })
+            .collect();
+        Some(Leg {
+            hip,
+            knee,
+            ankle,
+            below_ankle,
+        })
     }
 }
 

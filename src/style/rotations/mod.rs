@@ -11,6 +11,7 @@
 //! - [`transfer`]: the whole clip, offline.
 
 pub mod analysis;
+pub mod arms;
 pub mod change;
 pub mod feet;
 pub mod model;

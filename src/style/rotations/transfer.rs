@@ -12,15 +12,18 @@
 //!    ([`change::combined_posture_delta`]), the pelvis height offset by theirs.
 //! 5. Forward kinematics with the input's own offsets, heading and path.
 //! 6. Tempo (unless `keep_timing`): resampled by 1/ρ, travel scaled so the speed changes
-//!    as the pairs' did; feet held during the input's contacts ([`feet`]).
+//!    as the pairs' did; the action kept in the arms (each wrist within
+//!    [`arms::ARM_SLACK_M`] of the input's, relative to its shoulder, [`arms`]); feet held
+//!    during the input's contacts ([`feet`]).
 
 use super::analysis::{Deviations, describe, grid_len, on_grid};
+use super::arms;
 use super::change::{self, Pair};
 use super::feet::{self, Leg};
 use super::model::RotationModel;
 use super::pairs::{Candidate, rank_actions};
 use super::pose::{BodyPose, PoseError};
-use crate::skeleton::{Body, Clip, Frame, Joint, StyleTag};
+use crate::skeleton::{Body, Clip, Frame, Joint, Skeleton, StyleTag};
 use crate::style::model::{StyleModel, body_size_m};
 use crate::style::spectrum::{FftPlan, SpectrumError};
 use glam::{DQuat, DVec3};
@@ -320,6 +323,9 @@ fn stylize_body(
         (rho, if walking { speed / rho } else { 1.0 })
     };
     let mut output = render(&pose, &styled, tempo, travel_scale, rate);
+    if !pairs.is_empty() && alpha > 0.0 {
+        keep_arms(&pose, &clip.skeleton, &mut output);
+    }
     let mut contacts = 0;
     if options.plant_feet && !pairs.is_empty() && alpha > 0.0 {
         let legs = Leg::of(&clip.skeleton);
@@ -377,6 +383,25 @@ fn stylize_body(
     })
 }
 
+/// Keeps each styled wrist within [`arms::ARM_SLACK_M`] of where the input's is relative
+/// to its shoulder, at the input frame each output frame shows.
+fn keep_arms(pose: &BodyPose, skeleton: &Skeleton, output: &mut Rendered) {
+    let arms = arms::arms_of(skeleton);
+    let joints = pose.joints();
+    for (pos, &x) in output.positions.iter_mut().zip(&output.source_index) {
+        let f = (x.round() as usize).min(pose.frames() - 1);
+        let input = &pose.positions[f * joints..(f + 1) * joints];
+        for arm in &arms {
+            arms::keep_arm(
+                pos,
+                arm,
+                input[arm.ankle] - input[arm.hip],
+                arms::ARM_SLACK_M,
+            );
+        }
+    }
+}
+
 /// Per frame and channel, the change of the deviation channels (segment axes, then the
 /// pelvis height) that the pairs' log gains make, at the body's own frames; and how many
 /// channels had gains.
@@ -416,7 +441,7 @@ fn dynamics(
         } else {
             (None, 0, change::EPSILON_M)
         };
-        let Some(sources) = change::channel_sources(pairs, name, axis, input_cadence_hz) else {
+        let Some(sources) = change::channel_sources(pairs, name, input_cadence_hz) else {
             continue;
         };
         let value = |f: usize| {

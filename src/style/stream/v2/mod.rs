@@ -109,6 +109,8 @@ pub struct V2Layout {
     pub rigid_bone: Vec<bool>,
     /// The legs (for the feet).
     pub legs: Vec<Leg>,
+    /// The arms (shoulder, elbow, wrist chains: the action kept).
+    pub arms: Vec<Leg>,
     /// Window length, samples.
     pub n: usize,
     /// Algorithmic delay, samples.
@@ -210,6 +212,7 @@ impl V2Layout {
             depends,
             carrier_joint,
             legs: Leg::of(skeleton),
+            arms: crate::style::rotations::arms::arms_of(skeleton),
             tree,
             n,
             d,

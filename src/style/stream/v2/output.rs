@@ -1,10 +1,11 @@
 //! The output tap of the live engine v2: the styled rotations of the sample `o` before
-//! the newest, forward kinematics with the performer's bone lengths, feet held in their
-//! contacts.
+//! the newest, forward kinematics with the performer's bone lengths, the wrists kept near
+//! the performer's (the action kept), feet held in their contacts.
 
 use super::V2Layout;
 use super::track::V2Track;
 use crate::skeleton::Joint;
+use crate::style::rotations::arms::{ARM_SLACK_M, keep_arm};
 use crate::style::rotations::feet::{CONTACT_HEIGHT_M, CONTACT_SPEED_M_S, pull_ankle};
 use crate::style::rotations::pose::{exp, pelvis_of, place_joints};
 use crate::style::stream::body::PREDICTOR_REFIT;
@@ -49,6 +50,10 @@ impl V2Track {
         self.dynamics(lay, tools, o);
         self.styled_locals(lay, o, ti, fade);
         self.forward(lay, ti, rec, fade);
+        for arm in &lay.arms {
+            let reach = rec[arm.ankle].position - rec[arm.hip].position;
+            keep_arm(&mut self.positions, arm, reach, ARM_SLACK_M);
+        }
         self.plant_feet(lay, o, ti, rec);
         for (j, p) in out.iter_mut().zip(&self.positions) {
             j.position = *p;

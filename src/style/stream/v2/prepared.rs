@@ -175,8 +175,10 @@ fn live_pair(
             pair.styled.spectra.get(k.name()),
             pair.neutral.spectra.get(k.name()),
         ) {
+            // One gain per segment for its three axes (`change::segment_amplitude`).
+            let (s, n) = (change::segment_amplitude(s), change::segment_amplitude(n));
             for axis in 0..3 {
-                put(i * 3 + axis, &s[axis], &n[axis]);
+                put(i * 3 + axis, &s, &n);
             }
         }
     }
