@@ -10,10 +10,17 @@
 //!   when the folder is absent, a failure under CI=true): engine v2 never moves a wrist
 //!   more than 0.3 m from the performer's, and breaks at most the few arms it does today
 //!   (4 of 36 offline, 6 of 36 live, each by its correlation).
+//! - The Bandai clips under leave one action out (9 actions × angry, happy, sad, models
+//!   learned without the action; ../shared/data): no wrist more than 0.3 m from the
+//!   input's, and no more broken arms than today (19 of 39 offline and live, mostly the
+//!   walks, whose wrists move 3–6 cm in height).
 //! - The command: `moodcast evaluate --no-loao --action-kept FILE` prints the table.
 
-use moodcast::style::action_check::{ActionCheckOptions, Run, check_recordings, recordings};
+use moodcast::style::action_check::{
+    ActionCheckOptions, Run, check_leave_one_action_out, check_recordings, recordings,
+};
 use moodcast::style::action_kept::MAX_P95_M;
+use moodcast::style::learn::{LearnOptions, PairsFile};
 use moodcast::style::model::StyleModel;
 use moodcast::style::transfer::TransferMode;
 use std::path::Path;
@@ -81,6 +88,40 @@ fn the_kinect_recordings_keep_their_arms_with_the_emotions() {
             r.broken_lines()
         );
         assert!(s.median_correlation >= 0.95, "{run}: {s:?}");
+    }
+}
+
+#[test]
+fn the_bandai_actions_left_out_keep_their_wrists_near_the_input() {
+    let Some(data) = moodcast::testdata::shared_data() else {
+        return;
+    };
+    let pairs = PairsFile::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("config/styles/bandai-pairs.toml"),
+    )
+    .unwrap();
+    let styles: Vec<String> = ["angry", "happy", "sad"].map(String::from).to_vec();
+    let r = check_leave_one_action_out(
+        &pairs,
+        &data.join("bandai-namco-dataset-1"),
+        &styles,
+        &LearnOptions::default(),
+        &v2_runs(),
+        &mut |_, _| {},
+    )
+    .unwrap();
+    for run in ["v2", "live v2"] {
+        let (_, cases) = r.cases_broken(run);
+        assert_eq!(cases, 27, "{run}");
+        let s = r.summary(run, &[]);
+        assert_eq!(s.moving, 39, "{run}: {}", r.table(run));
+        assert!(s.max_p95_m <= MAX_P95_M, "{run}: {s:?}");
+        assert!(
+            s.broken <= 19,
+            "{run}: {} of 39 arms broken\n{}",
+            s.broken,
+            r.table(run)
+        );
     }
 }
 
