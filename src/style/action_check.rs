@@ -14,7 +14,7 @@ use super::stream::{StreamError, StreamOptions, stream_clip_with_model};
 use super::stylize::{StylizeError, stylize};
 use super::transfer::{TransferMode, TransferOptions};
 use crate::formats::{FormatError, ReadOptions, read_clip};
-use crate::skeleton::{Clip, JointMap, JointMapError};
+use crate::skeleton::{Clip, JointMapError};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -229,28 +229,13 @@ pub fn check_leave_one_action_out(
     options: &ActionCheckOptions,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<ActionCheck, ActionCheckError> {
-    let read = ReadOptions {
-        joint_map: match pairs.joint_map.as_deref() {
-            Some(m) => Some(JointMap::by_name_or_path(m)?),
-            None => None,
-        },
-        ..ReadOptions::default()
-    };
+    let read = pairs.read_options()?;
     let mut analyses = ClipAnalyses::new(data_dir, pairs.joint_map.as_deref(), learn)?;
-    let entry = |style: &str, action: &str| {
-        pairs
-            .pairs
-            .iter()
-            .find(|p| p.style == style && p.action == action)
-    };
-    let mut actions: Vec<String> = pairs.pairs.iter().map(|p| p.action.clone()).collect();
-    actions.sort();
-    actions.dedup();
-    actions.retain(|a| styles.iter().all(|s| entry(s, a).is_some()));
+    let actions = pairs.actions_in_every(styles);
     let total = actions.len() * styles.len() * options.runs.len();
     let mut cases = Vec::with_capacity(total);
     for action in &actions {
-        let Some(first) = entry(&styles[0], action) else {
+        let Some(first) = pairs.entry(&styles[0], action) else {
             continue;
         };
         let (input, _) = read_clip(&data_dir.join(&first.neutral), &read)?;

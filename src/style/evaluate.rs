@@ -24,8 +24,8 @@ use super::learn::{
 use super::rotations::transfer::V2Options;
 use super::stylize::{StylizeError, stylize};
 use super::transfer::{TransferMode, TransferOptions};
-use crate::formats::{FormatError, ReadOptions, read_clip};
-use crate::skeleton::{Clip, JointMap, JointMapError};
+use crate::formats::{FormatError, read_clip};
+use crate::skeleton::{Clip, JointMapError};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -362,13 +362,7 @@ pub fn evaluate(
         return Err(EvaluateError::NoModes);
     }
     let mut analyses = ClipAnalyses::new(data_dir, pairs.joint_map.as_deref(), &options.learn)?;
-    let read = ReadOptions {
-        joint_map: match pairs.joint_map.as_deref() {
-            Some(m) => Some(JointMap::by_name_or_path(m)?),
-            None => None,
-        },
-        ..ReadOptions::default()
-    };
+    let read = pairs.read_options()?;
     let mut clips: BTreeMap<String, (Clip, Features)> = BTreeMap::new();
     let mut load = |name: &str| -> Result<(Clip, Features), EvaluateError> {
         if let Some(c) = clips.get(name) {

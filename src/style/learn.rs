@@ -457,6 +457,33 @@ impl PairsFile {
         s
     }
 
+    /// How its clips are read: with the file's joint map, if it names one.
+    pub fn read_options(&self) -> Result<ReadOptions, JointMapError> {
+        Ok(ReadOptions {
+            joint_map: match self.joint_map.as_deref() {
+                Some(m) => Some(JointMap::by_name_or_path(m)?),
+                None => None,
+            },
+            ..ReadOptions::default()
+        })
+    }
+
+    /// The pair of `style` and `action`, if the file has one.
+    pub fn entry(&self, style: &str, action: &str) -> Option<&PairEntry> {
+        self.pairs
+            .iter()
+            .find(|p| p.style == style && p.action == action)
+    }
+
+    /// The actions recorded in every one of `styles`, sorted.
+    pub fn actions_in_every(&self, styles: &[String]) -> Vec<String> {
+        let mut actions: Vec<String> = self.pairs.iter().map(|p| p.action.clone()).collect();
+        actions.sort();
+        actions.dedup();
+        actions.retain(|a| styles.iter().all(|s| self.entry(s, a).is_some()));
+        actions
+    }
+
     /// The provenance every model from this file carries (pairs filled in by
     /// [`model_from_pairs`]).
     pub fn provenance(&self) -> Provenance {

@@ -33,7 +33,7 @@ use super::stream::{StreamError, StreamOptions, stream_clip_with_model};
 use super::stylize::{StylizeError, stylize};
 use super::transfer::{TransferMode, TransferOptions};
 use crate::formats::{FormatError, ReadOptions, read_clip};
-use crate::skeleton::{Clip, JointMap, JointMapError};
+use crate::skeleton::{Clip, JointMapError};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -420,13 +420,7 @@ pub fn new_performer(
     if let Some(n) = options.max_walks {
         walks.truncate(n.max(1));
     }
-    let read = ReadOptions {
-        joint_map: match pairs.joint_map.as_deref() {
-            Some(m) => Some(JointMap::by_name_or_path(m)?),
-            None => None,
-        },
-        ..ReadOptions::default()
-    };
+    let read = pairs.read_options()?;
     let mut labels = styles.clone();
     labels.push(NEUTRAL.into());
     let real = real_changes(pairs, data_dir, &styles, options, &read)?;

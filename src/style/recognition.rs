@@ -18,8 +18,8 @@ use super::learn::{
 use super::rotations::transfer::V2Options;
 use super::stylize::{StylizeError, stylize};
 use super::transfer::{TransferMode, TransferOptions};
-use crate::formats::{FormatError, ReadOptions, read_clip};
-use crate::skeleton::{JointMap, JointMapError};
+use crate::formats::{FormatError, read_clip};
+use crate::skeleton::JointMapError;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -184,16 +184,8 @@ pub fn recognize(
     } else {
         options.styles.clone()
     };
-    let entry = |style: &str, action: &str| {
-        pairs
-            .pairs
-            .iter()
-            .find(|p| p.style == style && p.action == action)
-    };
-    let mut actions: Vec<String> = pairs.pairs.iter().map(|p| p.action.clone()).collect();
-    actions.sort();
-    actions.dedup();
-    actions.retain(|a| styles.iter().all(|s| entry(s, a).is_some()));
+    let entry = |style: &str, action: &str| pairs.entry(style, action);
+    let actions = pairs.actions_in_every(&styles);
     if actions.is_empty() {
         return Err(RecognitionError::NoActions {
             styles: styles.join(", "),
@@ -201,13 +193,7 @@ pub fn recognize(
     }
     let mut labels = styles.clone();
     labels.push(NEUTRAL.into());
-    let read = ReadOptions {
-        joint_map: match pairs.joint_map.as_deref() {
-            Some(m) => Some(JointMap::by_name_or_path(m)?),
-            None => None,
-        },
-        ..ReadOptions::default()
-    };
+    let read = pairs.read_options()?;
     let mut analyses = ClipAnalyses::new(data_dir, pairs.joint_map.as_deref(), &options.learn)?;
     let mode_names: Vec<String> = std::iter::once(NO_CHANGE.to_string())
         .chain(options.modes.iter().map(|m| m.name().to_string()))
