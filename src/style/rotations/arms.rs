@@ -1,11 +1,12 @@
 //! Keeping the performer's action in the arms (DESIGN.md: "posture and gains learned on
 //! one action may only bend the input's own path"): after the transfer, each wrist is
 //! kept within a slack of where the input's wrist is relative to its shoulder, by
-//! two-bone IK (shoulder fixed, the elbow bending as it did), the hand moved with it.
+//! two-bone IK (shoulder fixed, the elbow bending as it did), the hand turned with the
+//! forearm.
 
-use super::feet::{Leg, pull_ankle};
+use super::feet::{Leg, two_bone_ik};
 use crate::skeleton::{KinectJoint, Skeleton};
-use glam::DVec3;
+use glam::{DQuat, DVec3};
 
 /// How far the styled wrist may be from the input's, relative to its shoulder, metres.
 /// Chosen by the three protocols of issue 20 (action kept, leave one action out, a new
@@ -29,7 +30,8 @@ pub fn arms_of(skeleton: &Skeleton) -> Vec<Leg> {
 
 /// Pulls the wrist of `arm` in the styled positions `p` back to within `slack_m` metres
 /// of `input_reach` (the input's wrist minus its shoulder, world metres), measured from
-/// the styled shoulder. Returns true when it moved.
+/// the styled shoulder; the hand's joints turn with the forearm. Returns true when it
+/// moved.
 pub fn keep_arm(p: &mut [DVec3], arm: &Leg, input_reach: DVec3, slack_m: f64) -> bool {
     if !input_reach.is_finite() {
         return false;
@@ -41,7 +43,22 @@ pub fn keep_arm(p: &mut [DVec3], arm: &Leg, input_reach: DVec3, slack_m: f64) ->
         return false;
     }
     let target = p[arm.hip] + input_reach + d * (slack_m / len);
-    pull_ankle(p, arm, target, 1.0);
+    let (elbow, wrist) = two_bone_ik(p[arm.hip], p[arm.knee], p[arm.ankle], target);
+    // The hand rides on the forearm, as on a skinned rig: its joints turn with the
+    // forearm's turn (not only its shift), so the hand keeps its pose on the forearm.
+    let turn = match (
+        (p[arm.ankle] - p[arm.knee]).try_normalize(),
+        (wrist - elbow).try_normalize(),
+    ) {
+        (Some(a), Some(b)) => DQuat::from_rotation_arc(a, b),
+        _ => DQuat::IDENTITY,
+    };
+    let old_wrist = p[arm.ankle];
+    for &u in &arm.below_ankle {
+        p[u] = wrist + turn * (p[u] - old_wrist);
+    }
+    p[arm.knee] = elbow;
+    p[arm.ankle] = wrist;
     true
 }
 
