@@ -175,14 +175,9 @@ fn run_recognition(
         v2,
         ..RecognitionOptions::default()
     };
-    let bar = super::progress::bar("recognition");
-    let r = recognize(pairs, data, &options, &mut |done, total| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
+    super::progress::with_bar("recognition", |progress| {
+        recognize(pairs, data, &options, progress).with_context(context)
     })
-    .with_context(context)?;
-    bar.finish_and_clear();
-    Ok(r)
 }
 
 /// The new-performer protocol on the walks of `dir`, with a progress bar.
@@ -200,21 +195,16 @@ fn run_new_performer(
         v2,
         ..NewPerformerOptions::default()
     };
-    let bar = super::progress::bar("new performer");
-    let r = new_performer(pairs, data, dir, &options, &mut |done, total| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
+    super::progress::with_bar("new performer", |progress| {
+        new_performer(pairs, data, dir, &options, progress).with_context(|| {
+            format!(
+                "new-performer protocol: walks of {}, styles of {} with clips under {}",
+                dir.display(),
+                args.pairs.display(),
+                data.display()
+            )
+        })
     })
-    .with_context(|| {
-        format!(
-            "new-performer protocol: walks of {}, styles of {} with clips under {}",
-            dir.display(),
-            args.pairs.display(),
-            data.display()
-        )
-    })?;
-    bar.finish_and_clear();
-    Ok(r)
 }
 
 pub fn run(args: Args, _config: &Config) -> anyhow::Result<()> {
@@ -338,19 +328,10 @@ fn run_action_kept(args: &Args, path: &Path) -> anyhow::Result<ActionCheck> {
     } else {
         args.style.clone()
     };
-    let bar = super::progress::bar("action kept");
-    let r = check_recordings(
-        &files,
-        &styles,
-        &action_options(args),
-        &mut |done, total| {
-            bar.set_length(total as u64);
-            bar.set_position(done as u64);
-        },
-    )
-    .with_context(|| format!("--action-kept {}", path.display()))?;
-    bar.finish_and_clear();
-    Ok(r)
+    super::progress::with_bar("action kept", |progress| {
+        check_recordings(&files, &styles, &action_options(args), progress)
+            .with_context(|| format!("--action-kept {}", path.display()))
+    })
 }
 
 /// The action check under leave one action out, with a progress bar.
@@ -365,27 +346,23 @@ fn run_action_kept_loao(
     } else {
         args.style.clone()
     };
-    let bar = super::progress::bar("action kept, leave one action out");
-    let r = check_leave_one_action_out(
-        pairs,
-        data,
-        &styles,
-        &learn,
-        &action_options(args),
-        &mut |done, total| {
-            bar.set_length(total as u64);
-            bar.set_position(done as u64);
-        },
-    )
-    .with_context(|| {
-        format!(
-            "--action-kept-loao: clips of {} under {}",
-            args.pairs.display(),
-            data.display()
+    super::progress::with_bar("action kept, leave one action out", |progress| {
+        check_leave_one_action_out(
+            pairs,
+            data,
+            &styles,
+            &learn,
+            &action_options(args),
+            progress,
         )
-    })?;
-    bar.finish_and_clear();
-    Ok(r)
+        .with_context(|| {
+            format!(
+                "--action-kept-loao: clips of {} under {}",
+                args.pairs.display(),
+                data.display()
+            )
+        })
+    })
 }
 
 /// Prints the tables that were measured, in order: toward/away, recognition, new

@@ -16,6 +16,18 @@ pub fn bar(what: &str) -> ProgressBar {
     bar
 }
 
+/// Runs `work` with a bar labelled `what` that the `progress(done, total)` it is given
+/// moves, and clears the bar after.
+pub fn with_bar<T>(what: &str, work: impl FnOnce(&mut dyn FnMut(usize, usize)) -> T) -> T {
+    let bar = bar(what);
+    let out = work(&mut |done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    });
+    bar.finish_and_clear();
+    out
+}
+
 fn draw_target() -> ProgressDrawTarget {
     if std::io::stderr().is_terminal() {
         ProgressDrawTarget::stderr()

@@ -5,13 +5,11 @@
 //! stylized by models learned without that action).
 
 use super::action_kept::{ActionKeptError, ActionKeptSummary, ArmCheck, check_clip};
-use super::learn::{
-    ClipAnalyses, LearnError, LearnOptions, PairEntry, PairsFile, model_from_pairs,
-};
+use super::learn::{ClipAnalyses, LearnError, LearnOptions, PairsFile, model_without};
 use super::model::{ModelError, StyleModel};
 use super::rotations::transfer::V2Options;
-use super::stream::{StreamError, StreamOptions, stream_clip_with_model};
-use super::stylize::{StylizeError, stylize};
+use super::stream::StreamOptions;
+use super::stylize::{StylizeError, stylize_run};
 use super::transfer::{TransferMode, TransferOptions};
 use crate::formats::{FormatError, ReadOptions, read_clip};
 use crate::skeleton::{Clip, JointMapError};
@@ -119,8 +117,6 @@ pub enum ActionCheckError {
     #[error(transparent)]
     Stylize(#[from] StylizeError),
     #[error(transparent)]
-    Stream(#[from] StreamError),
-    #[error(transparent)]
     Kept(#[from] ActionKeptError),
     #[error("{0}: no .csv, .bvh or .mcr recording in the folder")]
     NoRecordings(String),
@@ -157,23 +153,26 @@ pub fn check_run(
     run: Run,
     options: &ActionCheckOptions,
 ) -> Result<Vec<ArmCheck>, ActionCheckError> {
-    let (out, delay_us) = if run.live {
-        let stream = StreamOptions {
-            mode: run.mode,
-            intensity: options.transfer.intensity,
-            ..options.stream.clone()
-        };
-        let delay = stream.latency_frames as f64 * 1e6 / clip.effective_rate_hz();
-        (stream_clip_with_model(clip, &stream, model)?, delay)
+    // Offline with the input's timing: the check compares the same instants (a tempo
+    // change would be mapped anyway). Live, an instant leaves `d` frames later.
+    let v2 = V2Options {
+        keep_timing: true,
+        ..options.v2.clone()
+    };
+    let out = stylize_run(
+        clip,
+        model,
+        run.mode,
+        run.live,
+        &options.transfer,
+        &v2,
+        &options.stream,
+    )?
+    .clip;
+    let delay_us = if run.live {
+        options.stream.latency_frames as f64 * 1e6 / clip.effective_rate_hz()
     } else {
-        let v2 = V2Options {
-            keep_timing: true,
-            ..options.v2.clone()
-        };
-        (
-            stylize(clip, model, run.mode, &options.transfer, &v2)?.clip,
-            0.0,
-        )
+        0.0
     };
     Ok(check_clip(clip, &out, delay_us)?)
 }
@@ -240,18 +239,13 @@ pub fn check_leave_one_action_out(
         };
         let (input, _) = read_clip(&data_dir.join(&first.neutral), &read)?;
         for style in styles {
-            let training: Vec<&PairEntry> = pairs
-                .pairs
-                .iter()
-                .filter(|p| &p.style == style && &p.action != action)
-                .collect();
-            let spectra = analyses.pairs(&training)?;
-            let model = model_from_pairs(
+            let model = model_without(
+                &mut analyses,
+                pairs,
                 style,
+                std::slice::from_ref(action),
                 "leave-one-action-out",
-                &spectra,
                 learn,
-                pairs.provenance(),
             )?;
             for &run in &options.runs {
                 let arms = check_run(&input, &model, run, options).map_err(|e| {

@@ -564,6 +564,26 @@ impl ClipAnalyses {
     }
 }
 
+/// The model of `style` learned from its pairs in `pairs` other than those of the
+/// actions in `without` (leave-one-action-out and the new-performer protocol), named
+/// with `description`.
+pub fn model_without(
+    analyses: &mut ClipAnalyses,
+    pairs: &PairsFile,
+    style: &str,
+    without: &[String],
+    description: &str,
+    options: &LearnOptions,
+) -> Result<StyleModel, LearnError> {
+    let training: Vec<&PairEntry> = pairs
+        .pairs
+        .iter()
+        .filter(|p| p.style == style && !without.contains(&p.action))
+        .collect();
+    let spectra = analyses.pairs(&training)?;
+    model_from_pairs(style, description, &spectra, options, pairs.provenance())
+}
+
 /// Learns every style of a pairs file from clips under `data_dir`, sorted by name.
 pub fn learn_pairs_file(
     file: &PairsFile,

@@ -23,14 +23,12 @@
 //! `moodcast plot confusion` draws its matrices too.
 
 use super::features::{Cue, FeatureError, Features, compute};
-use super::learn::{
-    ClipAnalyses, LearnError, LearnOptions, PairEntry, PairsFile, model_from_pairs,
-};
+use super::learn::{ClipAnalyses, LearnError, LearnOptions, PairsFile, model_without};
 use super::model::StyleModel;
 use super::recognition::{NEUTRAL, NO_CHANGE, rank_of, usable_cues};
 use super::rotations::transfer::V2Options;
-use super::stream::{StreamError, StreamOptions, stream_clip_with_model};
-use super::stylize::{StylizeError, stylize};
+use super::stream::StreamOptions;
+use super::stylize::{StylizeError, stylize_run};
 use super::transfer::{TransferMode, TransferOptions};
 use crate::formats::{FormatError, ReadOptions, read_clip};
 use crate::skeleton::{Clip, JointMapError};
@@ -128,8 +126,6 @@ pub enum NewPerformerError {
     LearnSetup(#[from] LearnError),
     #[error(transparent)]
     Stylize(#[from] StylizeError),
-    #[error(transparent)]
-    Stream(#[from] StreamError),
     #[error(transparent)]
     Features(#[from] FeatureError),
     #[error(transparent)]
@@ -286,15 +282,14 @@ fn real_changes(
     for style in styles {
         let mut changes = Vec::with_capacity(options.held_out.len());
         for action in &options.held_out {
-            let entry = pairs
-                .pairs
-                .iter()
-                .find(|p| &p.style == style && &p.action == action)
-                .ok_or_else(|| NewPerformerError::NoReference {
-                    style: style.clone(),
-                    action: action.clone(),
-                    held_out: options.held_out.join(" and "),
-                })?;
+            let entry =
+                pairs
+                    .entry(style, action)
+                    .ok_or_else(|| NewPerformerError::NoReference {
+                        style: style.clone(),
+                        action: action.clone(),
+                        held_out: options.held_out.join(" and "),
+                    })?;
             let styled = cues_of(&entry.styled)?;
             let neutral = cues_of(&entry.neutral)?;
             changes.push(change(&neutral, &styled, &entry.styled));
@@ -323,18 +318,13 @@ fn learn_models(
                 held_out: held_out.clone(),
                 error: Box::new(error),
             };
-            let training: Vec<&PairEntry> = pairs
-                .pairs
-                .iter()
-                .filter(|p| &p.style == style && !options.held_out.contains(&p.action))
-                .collect();
-            let spectra = analyses.pairs(&training).map_err(wrap)?;
-            model_from_pairs(
+            model_without(
+                &mut analyses,
+                pairs,
                 style,
+                &options.held_out,
                 &description,
-                &spectra,
                 &options.learn,
-                pairs.provenance(),
             )
             .map_err(wrap)
         })
@@ -363,25 +353,20 @@ impl Run {
         model: &StyleModel,
         options: &NewPerformerOptions,
     ) -> Result<(Clip, String), NewPerformerError> {
-        match self {
-            Run::Offline(mode) => {
-                let out = stylize(input, model, mode, &options.transfer, &options.v2)?;
-                Ok((out.clip, out.used))
-            }
-            Run::Live(mode) => {
-                let stream = StreamOptions {
-                    mode,
-                    intensity: options.transfer.intensity,
-                    pairs_k: options.v2.pairs_k,
-                    class: options.transfer.class,
-                    ..options.stream.clone()
-                };
-                Ok((
-                    stream_clip_with_model(input, &stream, model)?,
-                    String::new(),
-                ))
-            }
-        }
+        let (mode, live) = match self {
+            Run::Offline(m) => (m, false),
+            Run::Live(m) => (m, true),
+        };
+        let out = stylize_run(
+            input,
+            model,
+            mode,
+            live,
+            &options.transfer,
+            &options.v2,
+            &options.stream,
+        )?;
+        Ok((out.clip, out.used))
     }
 }
 

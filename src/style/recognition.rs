@@ -12,9 +12,7 @@
 //! neutral input itself (no change), the baseline every mode should beat.
 
 use super::features::{Cue, FeatureError, Features, compute};
-use super::learn::{
-    ClipAnalyses, LearnError, LearnOptions, PairEntry, PairsFile, model_from_pairs,
-};
+use super::learn::{ClipAnalyses, LearnError, LearnOptions, PairsFile, model_without};
 use super::rotations::transfer::V2Options;
 use super::stylize::{StylizeError, stylize};
 use super::transfer::{TransferMode, TransferOptions};
@@ -241,18 +239,13 @@ pub fn recognize(
                 });
             };
             push(NO_CHANGE, &neutral_features, String::new());
-            let training: Vec<&PairEntry> = pairs
-                .pairs
-                .iter()
-                .filter(|p| &p.style == style && &p.action != action)
-                .collect();
-            let spectra = analyses.pairs(&training)?;
-            let model = model_from_pairs(
+            let model = model_without(
+                &mut analyses,
+                pairs,
                 style,
+                std::slice::from_ref(action),
                 "leave-one-action-out",
-                &spectra,
                 &options.learn,
-                pairs.provenance(),
             )?;
             for &mode in &options.modes {
                 let wrap = |error: RecognitionError| RecognitionError::Case {

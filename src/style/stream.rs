@@ -737,13 +737,18 @@ fn pairs_hash(slot: usize, id: u32, t: &V2Track) -> u64 {
 /// returns what came out: the same frames and times, each holding the stylized motion
 /// of `d` frames earlier (the first `d` frames hold no bodies).
 pub fn stream_clip(clip: &Clip, options: &StreamOptions) -> Result<Clip, StreamError> {
-    let mut stage = StreamStage::new(clip.skeleton.clone(), clip.effective_rate_hz(), options)?;
+    let stage = StreamStage::new(clip.skeleton.clone(), clip.effective_rate_hz(), options)?;
+    Ok(stream_through(stage, clip))
+}
+
+/// `clip` through `stage` frame by frame.
+fn stream_through(mut stage: StreamStage, clip: &Clip) -> Clip {
     let mut out = clip.clone();
     for f in &mut out.frames {
         stage.process(f);
     }
     out.source = format!("{} (streamed: {})", clip.source, stage.describe());
-    Ok(out)
+    out
 }
 
 /// [`stream_clip`] with a style held in memory (a model just learned, never written to
@@ -767,12 +772,7 @@ pub fn stream_clip_with_model(
         options.crossfade_s,
     );
     stage.rebuild_effects();
-    let mut out = clip.clone();
-    for f in &mut out.frames {
-        stage.process(f);
-    }
-    out.source = format!("{} (streamed: {})", clip.source, stage.describe());
-    Ok(out)
+    Ok(stream_through(stage, clip))
 }
 
 #[cfg(test)]

@@ -5,6 +5,7 @@
 use super::model::StyleModel;
 use super::rotations::pose::PoseError;
 use super::rotations::transfer::{self as v2, V2Error, V2Options};
+use super::stream::{StreamError, StreamOptions, stream_clip_with_model};
 use super::transfer::{TransferError, TransferMode, TransferOptions, stylize_clip};
 use crate::skeleton::Clip;
 
@@ -15,6 +16,8 @@ pub enum StylizeError {
     Positions(#[from] TransferError),
     #[error(transparent)]
     V2(#[from] V2Error),
+    #[error(transparent)]
+    Stream(#[from] StreamError),
 }
 
 impl From<PoseError> for StylizeError {
@@ -72,5 +75,35 @@ pub fn stylize(
             .map(|b| b.class.name().to_string())
             .unwrap_or_default(),
         warnings: report.warnings,
+    })
+}
+
+/// [`stylize`], or with `live` the clip streamed through the live stage frame by frame
+/// as `moodcast stream` would (pairs chosen live; `stream`'s mode, intensity, `pairs_k`
+/// and class set from `mode`, `positional` and `v2_options`): the one way the
+/// evaluations run a mode offline or live. Live, `used` is empty.
+pub fn stylize_run(
+    clip: &Clip,
+    model: &StyleModel,
+    mode: TransferMode,
+    live: bool,
+    positional: &TransferOptions,
+    v2_options: &V2Options,
+    stream: &StreamOptions,
+) -> Result<Stylized, StylizeError> {
+    if !live {
+        return stylize(clip, model, mode, positional, v2_options);
+    }
+    let stream = StreamOptions {
+        mode,
+        intensity: positional.intensity,
+        pairs_k: v2_options.pairs_k,
+        class: positional.class,
+        ..stream.clone()
+    };
+    Ok(Stylized {
+        clip: stream_clip_with_model(clip, &stream, model)?,
+        used: String::new(),
+        warnings: Vec::new(),
     })
 }

@@ -430,6 +430,10 @@ fn dynamics(
     let mut signal = vec![0.0; len];
     let mut styled = vec![0.0; len];
     let mut gains = Vec::new();
+    // One gain per segment and bin for its three axes: the factors `e^{αℓ}` per bin of
+    // the segment (or the height channel) they were last made for.
+    let mut factors: Vec<f64> = Vec::with_capacity(spectrum.len());
+    let mut factors_of: Option<Option<&str>> = None;
     let mut styled_channels = 0;
     for (c, channel_out) in out.iter_mut().enumerate() {
         let (name, axis, epsilon) = if c < segs * 3 {
@@ -441,9 +445,21 @@ fn dynamics(
         } else {
             (None, 0, change::EPSILON_M)
         };
-        let Some(sources) = change::channel_sources(pairs, name, input_cadence_hz) else {
+        if factors_of != Some(name) {
+            factors_of = Some(name);
+            factors.clear();
+            if let Some(sources) = change::channel_sources(pairs, name, input_cadence_hz) {
+                factors.extend((0..spectrum.len()).map(|k| {
+                    let f = k as f64 * rate_hz / len as f64;
+                    let l =
+                        change::log_gain(&sources, &model.frequencies_hz, f, epsilon, &mut gains);
+                    (alpha * l).exp()
+                }));
+            }
+        }
+        if factors.is_empty() {
             continue;
-        };
+        }
         let value = |f: usize| {
             if c < segs * 3 {
                 dev.deviation[f * segs + c / 3][axis]
@@ -459,10 +475,8 @@ fn dynamics(
             *s = grid[i] - line(i);
         }
         plan.forward(&signal, &mut spectrum, &mut scratch)?;
-        for (k, bin) in spectrum.iter_mut().enumerate().skip(1) {
-            let f = k as f64 * rate_hz / len as f64;
-            let l = change::log_gain(&sources, &model.frequencies_hz, f, epsilon, &mut gains);
-            *bin *= (alpha * l).exp();
+        for (bin, g) in spectrum.iter_mut().zip(&factors).skip(1) {
+            *bin *= g;
         }
         plan.inverse(&spectrum, &mut styled, &mut scratch)?;
         styled_channels += 1;
