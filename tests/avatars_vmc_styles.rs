@@ -152,22 +152,12 @@ fn no_style_snaps_a_bone_the_performer_does_not_turn() {
             failures.extend(found.into_iter().map(|s| (source, style.clone(), s)));
         }
     }
-    // Measured: the wave, 0 bone-frames for every style (was 1 to 49 a style); the seated
-    // recording, 0 for 10 styles and neutral, 1 for 5 (frame 133, where the input's right
-    // hand turns 37° with its thumb and the VMC hand 73-79°). That one is left open
-    // (issue 21); nothing else may appear, and no bone may snap further.
-    let others: Vec<_> = failures
-        .iter()
-        .filter(|(source, _, (f, bone, _, _))| {
-            !(source.contains("Rec01") && *f == 133 && *bone == "RightHand")
-        })
-        .collect();
-    assert!(others.is_empty(), "{others:?}");
-    let worst = failures
-        .iter()
-        .map(|(_, _, s)| s.2 - s.3)
-        .fold(0.0, f64::max);
-    assert!(failures.len() <= 5 && worst <= 45.0, "{failures:?}");
+    // Measured: 0 bone-frames for every style on both recordings. Rec01 had 1 for 5
+    // styles (frame 133, its right hand held while Kinect inferred it flipped the 3 cm
+    // wrist-hand bone round as the wrist moved past it; now held relative to the wrist),
+    // and `active` 2 more at frames 222 and 229 (a forearm swung from a tightly bent
+    // elbow twisted 35° beyond; an arm kept by IK after the turn limit swung its elbow).
+    assert!(failures.is_empty(), "{failures:?}");
 }
 
 /// The glitch filter is on by default and counts what it moves back; `--out` gets the

@@ -170,6 +170,13 @@ pub const MAX_POSITION_M: f64 = 100.0;
 /// 20 m/s): a faster jump is held for one frame.
 pub const MAX_SPEED_M_S: f64 = 50.0;
 
+/// Bones shorter than this, metres (Kinect v2's wrist to hand, hand tip and thumb, ankle
+/// to foot, neck to head), hold an unreliable joint at its last reliable offset from its
+/// parent rather than where it last was in the body: a held hand left behind by a wrist
+/// that moves 4 cm flips its 3 cm bone round (Rec01, frame 128). Longer bones keep their
+/// joint where it was: a held wrist does not swing with a tracked elbow.
+pub const HELD_WITH_PARENT_M: f64 = 0.15;
+
 /// Jitter allowed on top of [`MAX_SPEED_M_S`] per frame, metres.
 const JUMP_SLACK_M: f64 = 0.5;
 
@@ -214,6 +221,9 @@ pub struct BodySlot {
     rec_head: usize,
     last_good: Vec<DVec3>,
     has_good: Vec<bool>,
+    /// Per joint: its offset from its parent when it was last reliable (body-local,
+    /// metres). A joint on a bone shorter than [`HELD_WITH_PARENT_M`] is held there.
+    held_offset: Vec<DVec3>,
     /// Per joint: the last frame's position was held for moving impossibly fast.
     jumped: Vec<bool>,
     cur_local: Vec<DVec3>,
@@ -289,6 +299,7 @@ impl BodySlot {
             rec_head: 0,
             last_good: vec![DVec3::ZERO; j],
             has_good: vec![false; j],
+            held_offset: vec![DVec3::ZERO; j],
             jumped: vec![false; j],
             cur_local: vec![DVec3::ZERO; j],
             cur_joints: vec![Joint::default(); j],
@@ -396,7 +407,9 @@ impl BodySlot {
     /// new to the slot, or back after more than a window's worth of samples, starts
     /// afresh; a shorter gap is filled by linear interpolation so that the rings stay
     /// on the uniform grid. Unreliable joints (not tracked, inferred, confidence below
-    /// 0.5, non-finite) are replaced by their last reliable body-local position.
+    /// 0.5, non-finite) are replaced by their last reliable body-local position, or on
+    /// a short bone ([`HELD_WITH_PARENT_M`]) by their last reliable offset from their
+    /// parent.
     pub fn ingest(
         &mut self,
         layout: &Layout,
@@ -501,10 +514,15 @@ impl BodySlot {
             self.jumped[j] = false;
         }
         let impossible = input.is_reliable() && !reliable;
+        // The parent is taken in first (`layout.order`): its position is this frame's.
+        let parent = layout.skeleton.joints()[j]
+            .parent
+            .map(|p| self.cur_local[p]);
         let local = if reliable {
             let p = t.to_local(input.position);
             self.last_good[j] = p;
             self.has_good[j] = true;
+            self.held_offset[j] = parent.map_or(DVec3::ZERO, |q| p - q);
             p
         } else {
             self.held += 1;
@@ -520,8 +538,14 @@ impl BodySlot {
                     }
                 };
                 self.has_good[j] = true;
+                self.held_offset[j] = parent.map_or(DVec3::ZERO, |q| self.last_good[j] - q);
             }
-            self.last_good[j]
+            match parent {
+                Some(q) if self.held_offset[j].length() < HELD_WITH_PARENT_M => {
+                    q + self.held_offset[j]
+                }
+                _ => self.last_good[j],
+            }
         };
         self.cur_local[j] = local;
         let mut out = input;
@@ -746,8 +770,8 @@ impl BodySlot {
                 &self.rec_joints[r * j..(r + 1) * j],
                 &mut self.out,
             );
-            self.limit_turns(layout, r, ctx.period_s);
             self.keep_arms(l, r, j);
+            self.limit_turns(layout, r, ctx.period_s);
             self.filter_output(ctx, out_g);
             return;
         }
@@ -776,9 +800,10 @@ impl BodySlot {
         self.filter_output(ctx, out_g);
     }
 
-    /// Keeps each wrist of [`BodySlot::out`] within `ARM_SLACK_M` of record `r`'s after
-    /// the turn limit, as engine v2 does before it (a slowed turn may leave a wrist
-    /// behind): the action stays the action.
+    /// Keeps each wrist of [`BodySlot::out`] within `ARM_SLACK_M` of record `r`'s, before
+    /// the turn limit (an elbow the IK swings round is slowed like any other turn; a
+    /// slowed turn may leave a wrist behind for a few frames): the action stays the
+    /// action.
     fn keep_arms(&mut self, l: &V2Layout, r: usize, j: usize) {
         use crate::style::rotations::arms::{ARM_SLACK_M, keep_arm};
         let rec = &self.rec_joints[r * j..(r + 1) * j];
