@@ -22,6 +22,7 @@ use crate::style::classes::{
 };
 use crate::style::follow::Follow;
 use crate::style::model::{Axis, body_size_m};
+use crate::style::rotations::arms::ARM_SLACK_M;
 use crate::style::transfer::{TransferMode, is_root_trajectory};
 use glam::DVec3;
 use ringbuf::LocalRb;
@@ -176,6 +177,12 @@ pub const MAX_SPEED_M_S: f64 = 50.0;
 /// that moves 4 cm flips its 3 cm bone round (Rec01, frame 128). Longer bones keep their
 /// joint where it was: a held wrist does not swing with a tracked elbow.
 pub const HELD_WITH_PARENT_M: f64 = 0.15;
+
+/// How far the turn limit may leave a styled wrist from the input's, relative to its
+/// shoulder, metres: beyond, the arm is kept again after the limit. The arms are kept at
+/// `ARM_SLACK_M` (0.25 m) before it; 0.28 m stays under the action-kept judge's 0.3 m
+/// and leaves the IK's slowed elbow alone in all but the largest lags.
+pub const LIMITED_ARM_SLACK_M: f64 = 0.28;
 
 /// Jitter allowed on top of [`MAX_SPEED_M_S`] per frame, metres.
 const JUMP_SLACK_M: f64 = 0.5;
@@ -770,8 +777,9 @@ impl BodySlot {
                 &self.rec_joints[r * j..(r + 1) * j],
                 &mut self.out,
             );
-            self.keep_arms(l, r, j);
+            self.keep_arms(l, r, j, ARM_SLACK_M);
             self.limit_turns(layout, r, ctx.period_s);
+            self.keep_arms(l, r, j, LIMITED_ARM_SLACK_M);
             self.filter_output(ctx, out_g);
             return;
         }
@@ -800,12 +808,12 @@ impl BodySlot {
         self.filter_output(ctx, out_g);
     }
 
-    /// Keeps each wrist of [`BodySlot::out`] within `ARM_SLACK_M` of record `r`'s, before
-    /// the turn limit (an elbow the IK swings round is slowed like any other turn; a
-    /// slowed turn may leave a wrist behind for a few frames): the action stays the
-    /// action.
-    fn keep_arms(&mut self, l: &V2Layout, r: usize, j: usize) {
-        use crate::style::rotations::arms::{ARM_SLACK_M, keep_arm};
+    /// Keeps each wrist of [`BodySlot::out`] within `slack_m` of record `r`'s: the action
+    /// stays the action. Run with `ARM_SLACK_M` before the turn limit (an elbow the IK
+    /// swings round is slowed like any other turn) and with [`LIMITED_ARM_SLACK_M`] after
+    /// it (a slowed turn may leave a wrist behind; only a wrist left further is moved).
+    fn keep_arms(&mut self, l: &V2Layout, r: usize, j: usize, slack_m: f64) {
+        use crate::style::rotations::arms::keep_arm;
         let rec = &self.rec_joints[r * j..(r + 1) * j];
         for (p, o) in self.arm_positions.iter_mut().zip(&self.out) {
             *p = o.position;
@@ -813,7 +821,7 @@ impl BodySlot {
         let mut moved = false;
         for arm in &l.arms {
             let reach = rec[arm.ankle].position - rec[arm.hip].position;
-            moved |= keep_arm(&mut self.arm_positions, arm, reach, ARM_SLACK_M);
+            moved |= keep_arm(&mut self.arm_positions, arm, reach, slack_m);
         }
         if moved {
             for (o, p) in self.out.iter_mut().zip(&self.arm_positions) {
