@@ -18,117 +18,24 @@
 
 use crate::capture::{CaptureError, Source};
 use crate::formats::FormatError;
-use crate::settings::KeyError;
-use crate::sink::{Sink, SinkStats};
+use crate::sink::Sink;
 use crate::skeleton::glitch::GlitchFilter;
 use crate::skeleton::{CaptureStamp, Frame, Skeleton};
 pub use crate::stage::{ControlCommand, PassThrough, Stage};
-use crate::telemetry::{Telemetry, TelemetrySnapshot, human_us};
+use crate::telemetry::Telemetry;
 use crossbeam_channel::{Receiver, SendTimeoutError, Sender, TrySendError, bounded};
-use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed};
 use std::time::{Duration, Instant};
 
-/// `[stream]`: what the pipeline runs (the source) and how: pacing, trimming, queues,
-/// the status line.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct StreamConfig {
-    /// `FILE` (.bvh, .csv, .mcr), `kinect`, or `osc:PORT`.
-    pub source: String,
-    /// Replay speed factor: 1 = real time, 2 = twice as fast, 0 = as fast as possible.
-    pub speed: f64,
-    /// Replay the file again from the start when it ends.
-    #[serde(rename = "loop")]
-    pub looped: bool,
-    /// Skip this much from the start of the file, seconds.
-    pub trim_start_s: f64,
-    /// Stop this far into the file, seconds (0 = to the end).
-    pub trim_end_s: f64,
-    /// Capacity of each bounded channel between threads, frames. When full, the oldest
-    /// frame is dropped and counted.
-    pub queue_frames: usize,
-    /// Seconds between status-line updates on stderr (0 = no status line).
-    pub status_interval_s: f64,
-    /// Hold a bone that turns faster than a human can or stretches (the tracker's
-    /// glitches) before the style and the sinks see it (`skeleton::glitch`).
-    pub glitch_filter: bool,
-}
+mod config;
+mod status;
+mod summary;
 
-impl Default for StreamConfig {
-    fn default() -> StreamConfig {
-        StreamConfig {
-            source: DEFAULT_SOURCE.to_string(),
-            speed: 1.0,
-            looped: false,
-            trim_start_s: 0.0,
-            trim_end_s: 0.0,
-            queue_frames: 8,
-            status_interval_s: 1.0,
-            glitch_filter: true,
-        }
-    }
-}
-
-/// The bundled recording `moodcast stream` replays when no source is given.
-pub const DEFAULT_SOURCE: &str = "fixtures/kinect-v2/Ges01_wavehand.csv";
-
-impl StreamConfig {
-    pub(crate) fn validate(&self) -> Result<(), KeyError> {
-        use crate::capture::replay::{MAX_SPEED, MIN_SPEED};
-        if !(self.speed == 0.0 || (MIN_SPEED..=MAX_SPEED).contains(&self.speed)) {
-            return Err(KeyError::new(
-                "stream.speed",
-                crate::formats::number_text(self.speed),
-                format!("0 (as fast as possible) or {MIN_SPEED}..={MAX_SPEED} (1 = real time)"),
-            ));
-        }
-        if !(self.trim_start_s.is_finite() && self.trim_start_s >= 0.0) {
-            return Err(KeyError::new(
-                "stream.trim_start_s",
-                self.trim_start_s,
-                "seconds >= 0",
-            ));
-        }
-        if !(self.trim_end_s.is_finite() && self.trim_end_s >= 0.0) {
-            return Err(KeyError::new(
-                "stream.trim_end_s",
-                self.trim_end_s,
-                "seconds >= 0 (0 = to the end)",
-            ));
-        }
-        if self.trim_end_s > 0.0 && self.trim_end_s <= self.trim_start_s {
-            return Err(KeyError::new(
-                "stream.trim_end_s",
-                self.trim_end_s,
-                format!("0 or more than stream.trim_start_s ({})", self.trim_start_s),
-            ));
-        }
-        if self.queue_frames == 0 || self.queue_frames > 4096 {
-            return Err(KeyError::new(
-                "stream.queue_frames",
-                self.queue_frames,
-                "1..=4096 frames",
-            ));
-        }
-        if !(self.status_interval_s.is_finite() && self.status_interval_s >= 0.0) {
-            return Err(KeyError::new(
-                "stream.status_interval_s",
-                self.status_interval_s,
-                "seconds >= 0",
-            ));
-        }
-        if self.source.trim().is_empty() {
-            return Err(KeyError::new(
-                "stream.source",
-                "\"\"",
-                "a file path, `kinect` or `osc:PORT`",
-            ));
-        }
-        Ok(())
-    }
-}
+pub use config::{DEFAULT_SOURCE, StreamConfig};
+use status::print_status;
+pub use status::{status_line, unstyled_note};
+pub use summary::{SinkSummary, Summary};
 
 /// Writes frames somewhere (a recording, a CSV) as they pass. Errors end the pipeline:
 /// a recording that silently stopped would lose data.
@@ -273,147 +180,6 @@ impl From<CaptureError> for PipelineError {
 impl From<FormatError> for PipelineError {
     fn from(e: FormatError) -> Self {
         PipelineError::Write(e)
-    }
-}
-
-/// What a finished pipeline did.
-#[derive(Debug, Clone, Serialize)]
-pub struct Summary {
-    /// The source's description.
-    pub source: String,
-    /// The stage's description at the end of the run (the style in effect after any live
-    /// change).
-    pub stage: String,
-    /// Algorithmic delay of the stage, frames.
-    pub algorithmic_latency_frames: usize,
-    /// The source's nominal rate, Hz.
-    pub nominal_rate_hz: f64,
-    /// Wall-clock run time, seconds.
-    pub elapsed_s: f64,
-    /// Every counter.
-    pub telemetry: TelemetrySnapshot,
-    /// Per target: label and counters.
-    pub sinks: Vec<SinkSummary>,
-    /// True when the run ended because `stop` was set (Ctrl-C).
-    pub interrupted: bool,
-    /// Engine v2: the actions each body's pairs came from at the end ("1: like
-    /// walk-left"; empty when the stage chose none).
-    pub pairs: String,
-}
-
-/// One target's line of the summary.
-#[derive(Debug, Clone, Serialize)]
-pub struct SinkSummary {
-    pub label: String,
-    #[serde(flatten)]
-    pub stats: SinkStats,
-}
-
-impl Summary {
-    /// The human-readable end-of-run report.
-    pub fn report(&self) -> String {
-        let t = &self.telemetry;
-        let mut s = format!(
-            "{} frames captured, {} processed{}, {} sent ({} body-frames, up to {} bodies) in {:.2} s ({:.1} frames/s)\n\
-             dropped: {} at capture -> process, {} at process -> send\n\
-             stage: {}{}\n\
-             capture -> send latency: p50 {}, p99 {}, max {}, beyond the algorithmic delay of {} frames = {:.0} ms at {:.1} Hz",
-            t.captured,
-            t.processed,
-            if t.flushed > 0 {
-                format!(
-                    " ({} empty after the source ended, to let the delayed motion out)",
-                    t.flushed
-                )
-            } else {
-                String::new()
-            },
-            t.sent,
-            t.body_frames,
-            t.bodies_max,
-            self.elapsed_s,
-            if self.elapsed_s > 0.0 {
-                t.sent as f64 / self.elapsed_s
-            } else {
-                0.0
-            },
-            t.dropped_capture,
-            t.dropped_process,
-            self.stage,
-            if self.pairs.is_empty() {
-                String::new()
-            } else {
-                format!("; pairs {}", self.pairs)
-            },
-            human_us(t.latency.p50_us),
-            human_us(t.latency.p99_us),
-            human_us(t.latency.max_us),
-            self.algorithmic_latency_frames,
-            if self.nominal_rate_hz > 0.0 {
-                self.algorithmic_latency_frames as f64 * 1e3 / self.nominal_rate_hz
-            } else {
-                0.0
-            },
-            self.nominal_rate_hz,
-        );
-        if t.bodies_started + t.bodies_released + t.bodies_rejected + t.joints_held > 0 {
-            s.push_str(&format!(
-                "\nstyle stage: {} bodies started, {} released, {} body-frames rejected; {} joint samples held (unreliable), {} frames with unreliable joints",
-                t.bodies_started,
-                t.bodies_released,
-                t.bodies_rejected,
-                t.joints_held,
-                t.frames_with_bad_joints,
-            ));
-            if t.joints_derived > 0 {
-                s.push_str(&format!(
-                    "; {} joint samples made from tracked ones (the source lacks them: a pelvis from the hips, wrists from the hands, ...)",
-                    t.joints_derived
-                ));
-            }
-            if t.style_turns_limited > 0 {
-                s.push_str(&format!(
-                    "; {} bone-frames where the style's turn was slowed to {:.0}°/s (it would have snapped)",
-                    t.style_turns_limited,
-                    crate::style::stream::turn_limit::MAX_STYLE_TURN_RAD_S.to_degrees()
-                ));
-            }
-        }
-        if t.joints_glitch_filtered > 0 {
-            s.push_str(&format!(
-                "\nglitch filter: {} joint samples moved back (a bone that turned faster than {:.0}°/s or stretched; --no-glitch-filter sends them as tracked)",
-                t.joints_glitch_filtered,
-                crate::skeleton::glitch::MAX_BONE_TURN_RAD_S.to_degrees()
-            ));
-        }
-        if t.v2_pair_changes + t.bodies_restarted + t.v2_passthrough_body_frames > 0 {
-            s.push_str(&format!(
-                "\nengine v2: {} changes of a body's pairs (cross-faded), {} bodies restarted (bone lengths jumped), {} body-frames passed through (hips not tracked)",
-                t.v2_pair_changes, t.bodies_restarted, t.v2_passthrough_body_frames,
-            ));
-        }
-        if t.control_applied + t.control_malformed + t.control_rejected + t.control_dropped > 0 {
-            s.push_str(&format!(
-                "\ncontrol: {} commands applied, {} malformed datagrams dropped, {} rejected, {} dropped (queue full)",
-                t.control_applied, t.control_malformed, t.control_rejected, t.control_dropped,
-            ));
-        }
-        for sk in &self.sinks {
-            s.push_str(&format!(
-                "\n-> {}: {} frames, {} datagrams, {} bytes, {} send errors{}",
-                sk.label,
-                sk.stats.frames,
-                sk.stats.datagrams,
-                sk.stats.bytes,
-                sk.stats.send_errors,
-                if sk.stats.rate_limited > 0 {
-                    format!(", {} skipped by its rate limit", sk.stats.rate_limited)
-                } else {
-                    String::new()
-                }
-            ));
-        }
-        s
     }
 }
 
@@ -897,68 +663,6 @@ fn publish_targets(sinks: &[Box<dyn Sink>], t: &Telemetry) {
         (slot.send_errors, slot.rate_limited) = (st.send_errors, st.rate_limited);
         slot.problem = st.problem;
     }
-}
-
-/// Prints the status line on stderr every `interval` (`None`: never; in place on a
-/// terminal, below the log lines ([`crate::term`]), one line each otherwise) until `done` is set, `delay_ms` being the stage's
-/// delay, ms. Woken early by the sink thread when it ends.
-fn print_status(done: &AtomicBool, interval: Option<Duration>, delay_ms: f64, t: &Telemetry) {
-    let mut last_status = Instant::now();
-    let mut last_sent = 0u64;
-    while !done.load(Relaxed) {
-        // Woken early by the sink thread when it ends (spurious wake-ups only mean one
-        // more look at the flag).
-        std::thread::park_timeout(Duration::from_millis(20));
-        if let Some(every) = interval
-            && last_status.elapsed() >= every
-        {
-            let snap = t.snapshot();
-            let rate = (snap.sent - last_sent) as f64 / last_status.elapsed().as_secs_f64();
-            last_sent = snap.sent;
-            last_status = Instant::now();
-            let mut line = status_line(&snap, rate, delay_ms, &t.style());
-            let pairs = t.pairs();
-            if !pairs.is_empty() {
-                line.push_str(&format!("  pairs {pairs}"));
-            }
-            crate::term::draw_status(&line);
-        }
-    }
-    crate::term::end_status();
-}
-
-/// What the status line and the monitor page add to the body count while bodies pass
-/// through unstyled (engine v2 styles a body only while its hips, or a pelvis made from
-/// them, are tracked).
-pub fn unstyled_note(unstyled: u64) -> String {
-    if unstyled == 0 {
-        String::new()
-    } else {
-        format!(
-            " ({unstyled} unstyled: {})",
-            crate::telemetry::UNSTYLED_REASON
-        )
-    }
-}
-
-/// One status line: frames, rate, bodies, drops (capture -> process + process -> send),
-/// capture-to-send latency beyond the algorithmic delay, the delay itself
-/// (`delay_ms`), and the style.
-pub fn status_line(s: &TelemetrySnapshot, rate: f64, delay_ms: f64, style: &str) -> String {
-    format!(
-        "moodcast: {} frames  {:.1} fps  bodies {}{}  drops {}+{}  latency p50 {} p99 {} max {} + d {:.0} ms  style {}",
-        s.sent,
-        rate,
-        s.bodies_now,
-        unstyled_note(s.bodies_unstyled_now),
-        s.dropped_capture,
-        s.dropped_process,
-        human_us(s.latency.p50_us),
-        human_us(s.latency.p99_us),
-        human_us(s.latency.max_us),
-        delay_ms,
-        style
-    )
 }
 
 #[cfg(test)]
