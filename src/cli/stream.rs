@@ -129,6 +129,10 @@ pub struct StreamArgs {
     /// flipping hands and thumbs) [stream.glitch_filter].
     #[arg(long)]
     pub no_glitch_filter: bool,
+    /// Mirror the performer: left and right swapped and the scene flipped, as a webcam
+    /// preview looks, for every schema (live: key m, /moodcast/mirror i, the page).
+    #[arg(long)]
+    pub mirror: bool,
     /// OSC control port on 127.0.0.1 (/moodcast/emotion, /moodcast/intensity, /moodcast/bypass);
     /// default 9100; 0 = off. Given with --emotion neutral, starts the stage unstyled,
     /// ready to switch [control.port].
@@ -311,10 +315,11 @@ pub fn start_controls(
     config: &Config,
     library: Option<crate::style::stream::library::StyleLibrary>,
     telemetry: &Arc<Telemetry>,
+    performer: &Arc<crate::post::calibration::PerformerControls>,
 ) -> LiveControls {
     use crate::control::{CommandSink, ControlPort, ControlState, Keyboard, channel, key_styles};
     let Some(library) = library else {
-        return pass_through_controls(config, telemetry);
+        return pass_through_controls(config, telemetry, performer);
     };
     let (tx, rx) = channel();
     let sink = CommandSink::new(
@@ -322,7 +327,8 @@ pub fn start_controls(
         Arc::new(ControlState::new(config.style.intensity)),
         telemetry.clone(),
         Some(library.clone()),
-    );
+    )
+    .with_performer(performer.clone());
     let page = crate::monitor::PageControls {
         sink: sink.clone(),
         policy: config.control.style_policy(),
@@ -357,7 +363,11 @@ pub fn start_controls(
 /// The control port of a plain pass-through (neutral without --control-port): it listens
 /// as configured, so that a command is not silently lost; the pass-through stage warns
 /// that it cannot switch and says how to start instead.
-fn pass_through_controls(config: &Config, telemetry: &Arc<Telemetry>) -> LiveControls {
+fn pass_through_controls(
+    config: &Config,
+    telemetry: &Arc<Telemetry>,
+    performer: &Arc<crate::post::calibration::PerformerControls>,
+) -> LiveControls {
     use crate::control::{CommandSink, ControlPort, ControlState, channel};
     let mut controls = LiveControls {
         receiver: None,
@@ -370,7 +380,8 @@ fn pass_through_controls(config: &Config, telemetry: &Arc<Telemetry>) -> LiveCon
     }
     let (tx, rx) = channel();
     let state = Arc::new(ControlState::new(config.style.intensity));
-    let sink = CommandSink::new(tx, state, telemetry.clone(), None);
+    let sink =
+        CommandSink::new(tx, state, telemetry.clone(), None).with_performer(performer.clone());
     if let Ok(p) = ControlPort::start(&config.control, sink, config.control.style_policy()) {
         controls.receiver = Some(rx);
         controls._port = Some(p);
@@ -611,7 +622,10 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
         &telemetry,
         args.control_port.is_some_and(|p| p != 0) || config.monitor.enabled,
     )?;
-    let controls = start_controls(&config, library, &telemetry);
+    let performer = Arc::new(crate::post::calibration::PerformerControls::new(
+        args.mirror,
+    ));
+    let controls = start_controls(&config, library, &telemetry, &performer);
     let mut monitor = start_monitor(
         &config,
         source.as_ref(),
@@ -619,7 +633,10 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
         &telemetry,
         &controls,
     )?;
-    let sinks = build_sinks(&config)?;
+    let mut sinks = build_sinks(&config)?;
+    for s in &mut sinks {
+        s.attach_performer(&performer);
+    }
     let (mut output, out_status) = match &args.out {
         Some(p) => {
             let (hook, status) = output_writer(
@@ -671,6 +688,7 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
             controls: controls.receiver.clone(),
             tap: monitor.as_mut().and_then(crate::monitor::Monitor::take_tap),
             glitch_filter: config.stream.glitch_filter,
+            performer: Some(performer),
         },
         stop,
         telemetry,

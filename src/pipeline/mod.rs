@@ -29,10 +29,13 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed};
 use std::time::{Duration, Instant};
 
 mod config;
+mod performer;
 mod status;
 mod summary;
 
+use crate::post::calibration::PerformerControls;
 pub use config::{DEFAULT_SOURCE, StreamConfig};
+pub use performer::PerformerStage;
 use status::print_status;
 pub use status::{status_line, unstyled_note};
 pub use summary::{SinkSummary, Summary};
@@ -58,6 +61,9 @@ pub struct PipelineOptions {
     pub tap: Option<Tap>,
     /// Take the tracker's impossible jumps out before the stage ([`GlitchFiltered`]).
     pub glitch_filter: bool,
+    /// The performer's calibrate, recentre and mirror ([`PerformerStage`]), applied after
+    /// the stage; `None`: frames leave the stage as it made them.
+    pub performer: Option<Arc<PerformerControls>>,
 }
 
 /// A stage with the live glitch filter (`skeleton::glitch`) in front of it, counting
@@ -248,6 +254,10 @@ pub fn run(
     if options.glitch_filter {
         stage = Box::new(GlitchFiltered::new(stage, &skeleton, telemetry.clone()));
     }
+    let performer = options.performer.take();
+    if let Some(p) = &performer {
+        stage = Box::new(PerformerStage::new(stage, &skeleton, p.clone()));
+    }
     let live = source.is_live();
     let source_label = source.describe();
     let nominal_rate_hz = source.nominal_rate_hz();
@@ -341,7 +351,13 @@ pub fn run(
         } else {
             0.0
         };
-        print_status(&sinks_done, options.status_interval, delay_ms, &telemetry);
+        print_status(
+            &sinks_done,
+            options.status_interval,
+            delay_ms,
+            &telemetry,
+            performer.as_deref(),
+        );
         (
             capture
                 .join()
@@ -669,6 +685,7 @@ fn publish_targets(sinks: &[Box<dyn Sink>], t: &Telemetry) {
 mod tests {
     use super::*;
     use crate::capture::replay::{ReplayOptions, ReplaySource};
+    use crate::sink::SinkStats;
     use crate::skeleton::{Body, Clip, Joint};
     use glam::DVec3;
     use std::sync::Mutex;

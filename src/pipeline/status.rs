@@ -1,6 +1,7 @@
 //! The status line on stderr while the pipeline runs, and the words it shares with the
 //! monitor page.
 
+use crate::post::calibration::PerformerControls;
 use crate::telemetry::{Telemetry, TelemetrySnapshot, human_us};
 use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
 use std::time::{Duration, Instant};
@@ -13,6 +14,7 @@ pub(super) fn print_status(
     interval: Option<Duration>,
     delay_ms: f64,
     t: &Telemetry,
+    performer: Option<&PerformerControls>,
 ) {
     let mut last_status = Instant::now();
     let mut last_sent = 0u64;
@@ -31,6 +33,12 @@ pub(super) fn print_status(
             let pairs = t.pairs();
             if !pairs.is_empty() {
                 line.push_str(&format!("  pairs {pairs}"));
+            }
+            if let Some(p) = performer {
+                let said = p.status();
+                if !said.is_empty() {
+                    line.push_str(&format!("  {said}"));
+                }
             }
             crate::term::draw_status(&line);
         }

@@ -1,6 +1,8 @@
 //! After the spectral stage: bone lengths, filters, positions to rotations.
 
 pub mod bones;
+pub mod calibration;
+pub mod mirror;
 pub mod one_euro;
 pub mod retarget;
 

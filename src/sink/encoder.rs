@@ -8,6 +8,7 @@ use super::osc::{Packets, Timetag};
 use super::rate::RateLimiter;
 use super::{BodySelection, Coordinates, Schema, SinkConfig, SinkError};
 use super::{moodcast, nimate, osceleton, vmc, vrchat};
+use crate::post::calibration::PerformerControls;
 use crate::skeleton::{Frame, Skeleton};
 
 /// What a schema encoder sees of one frame.
@@ -43,6 +44,10 @@ pub trait SchemaEncoder: Send {
     fn reports_end(&self) -> bool {
         false
     }
+
+    /// Follows the performer's calibrations and recentres (VMC and VRChat: their floor,
+    /// origin and standing hip height); others need not, their positions are the world's.
+    fn attach_performer(&mut self, _controls: std::sync::Arc<PerformerControls>) {}
 }
 
 /// Everything of a target but the socket: rate limit, body selection, body events, the
@@ -115,6 +120,11 @@ impl FrameEncoder {
     /// The schema this encoder speaks.
     pub fn schema(&self) -> Schema {
         self.schema
+    }
+
+    /// See [`SchemaEncoder::attach_performer`].
+    pub fn attach_performer(&mut self, controls: std::sync::Arc<PerformerControls>) {
+        self.encoder.attach_performer(controls);
     }
 
     fn select(&mut self, frame: &Frame) {

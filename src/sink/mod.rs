@@ -123,6 +123,14 @@ pub trait Sink: Send {
     /// `/moodcast/body/lost`). The default does nothing.
     fn finish(&mut self, _skeleton: &Skeleton) {}
 
+    /// Follows the performer's calibrations and recentres (see
+    /// [`SchemaEncoder::attach_performer`]).
+    fn attach_performer(
+        &mut self,
+        _controls: &std::sync::Arc<crate::post::calibration::PerformerControls>,
+    ) {
+    }
+
     /// The counters so far.
     fn stats(&self) -> SinkStats;
 }

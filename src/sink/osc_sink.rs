@@ -72,6 +72,13 @@ impl Sink for OscSink {
         }
     }
 
+    fn attach_performer(
+        &mut self,
+        controls: &std::sync::Arc<crate::post::calibration::PerformerControls>,
+    ) {
+        self.encoder.attach_performer(controls.clone());
+    }
+
     fn stats(&self) -> SinkStats {
         SinkStats {
             problem: self.sender.problem(),

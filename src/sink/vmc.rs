@@ -47,6 +47,7 @@
 
 use super::osc::{Arg, Message, Packets};
 use super::{Coordinates, FrameView, SchemaEncoder};
+use crate::post::calibration::PerformerControls;
 use crate::post::retarget::{
     BodyRetargeter, RIG_JOINT_COUNT, RestPose, RigJoint, hold_legs, rest_hip_height,
 };
@@ -380,6 +381,8 @@ pub struct VmcEncoder {
     /// The calibration state sent (the Marionette spec's: 0 uncalibrated, 2 calibrating,
     /// 3 calibrated).
     calibration: i32,
+    /// The performer's calibrations and recentres, when followed.
+    performer: Option<std::sync::Arc<PerformerControls>>,
 }
 
 /// The VMC Marionette spec's calibration states moodcast reports.
@@ -473,6 +476,7 @@ impl VmcEncoder {
             face: FaceFade::default(),
             presence: Presence::new(options.face_fade_s),
             calibration: UNCALIBRATED,
+            performer: None,
         }
     }
 
@@ -514,10 +518,24 @@ impl VmcEncoder {
                 pose.root
             }
         };
-        let hips_height = match rest.floor_y {
+        let t = view.frame.time_us;
+        let calibrated = self.performer.as_ref().and_then(|p| p.body(body.id));
+        // After a calibration (a recentre) the world's floor is at 0 (its origin under the
+        // performer): this sink's own fade out as the world's fade in.
+        let (floor_weight, origin_weight) = calibrated.map_or((1.0, 1.0), |c| {
+            (c.own_floor_weight(t), c.own_origin_weight(t))
+        });
+        let origin = if calibrated.is_some() {
+            origin * origin_weight
+        } else {
+            origin
+        };
+        let hips_height = match (rest.floor_y, calibrated) {
             // Legs held (or never seen on the floor): the pelvis at its standing height.
-            Some(floor) if !held => pose.root.y - floor,
-            _ => rest_hip_height(rest),
+            (Some(floor), None) if !held => pose.root.y - floor,
+            (Some(floor), Some(_)) if !held => pose.root.y - floor * floor_weight,
+            (_, None) => rest_hip_height(rest),
+            (_, Some(c)) => c.hip_height(rest_hip_height(rest), t),
         };
         let root = if self.options.root_motion {
             Coordinates::Unity.apply(DVec3::new(
@@ -571,6 +589,10 @@ impl VmcEncoder {
 impl SchemaEncoder for VmcEncoder {
     fn reports_end(&self) -> bool {
         true
+    }
+
+    fn attach_performer(&mut self, controls: std::sync::Arc<PerformerControls>) {
+        self.performer = Some(controls);
     }
 
     fn encode(&mut self, view: &FrameView<'_>, out: &mut Packets) {

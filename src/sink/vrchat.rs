@@ -30,6 +30,7 @@
 use super::osc::{Arg, Message, Packets};
 use super::vmc::Legs;
 use super::{Coordinates, FrameView, SchemaEncoder};
+use crate::post::calibration::PerformerControls;
 use crate::post::retarget::{BodyRetargeter, RestPose, RigJoint, hold_legs, rest_hip_height};
 use crate::settings::KeyError;
 use crate::skeleton::KinectJoint as K;
@@ -207,6 +208,8 @@ pub struct VrchatEncoder {
     centred: bool,
     legs: Legs,
     origin: Option<(u32, DVec3)>,
+    /// The performer's calibrations and recentres, when followed.
+    performer: Option<std::sync::Arc<PerformerControls>>,
 }
 
 impl VrchatEncoder {
@@ -238,6 +241,7 @@ impl VrchatEncoder {
             centred: options.origin != "sensor",
             legs: Legs::from_name(&options.legs).unwrap_or(Legs::Auto),
             origin: None,
+            performer: None,
         }
     }
 }
@@ -251,6 +255,10 @@ fn is_leg(def: &TrackerDef) -> bool {
 }
 
 impl SchemaEncoder for VrchatEncoder {
+    fn attach_performer(&mut self, controls: std::sync::Arc<PerformerControls>) {
+        self.performer = Some(controls);
+    }
+
     fn encode(&mut self, view: &FrameView<'_>, out: &mut Packets) {
         let Some(&b) = view.bodies.first() else {
             return;
@@ -267,9 +275,15 @@ impl SchemaEncoder for VrchatEncoder {
             hold_legs(&mut pose);
         }
         let rest = self.retarget.rest();
-        let floor = match rest.floor_y {
-            Some(f) if !held => f,
-            _ => pose.root.y - rest_hip_height(rest),
+        let t = view.frame.time_us;
+        let calibrated = self.performer.as_ref().and_then(|p| p.body(body.id));
+        // After a calibration (a recentre) the world's floor is at 0 (its origin under the
+        // performer): this sink's own fade out as the world's fade in.
+        let floor = match (rest.floor_y, calibrated) {
+            (Some(f), None) if !held => f,
+            (Some(f), Some(c)) if !held => f * c.own_floor_weight(t),
+            (_, None) => pose.root.y - rest_hip_height(rest),
+            (_, Some(c)) => pose.root.y - c.hip_height(rest_hip_height(rest), t),
         };
         let origin = match self.origin {
             Some((id, o)) if id == body.id => o,
@@ -277,6 +291,10 @@ impl SchemaEncoder for VrchatEncoder {
                 self.origin = Some((body.id, pose.root));
                 pose.root
             }
+        };
+        let origin = match calibrated {
+            Some(c) => origin * c.own_origin_weight(t),
+            None => origin,
         };
         let shift = if self.centred {
             DVec3::new(origin.x, floor, origin.z)

@@ -73,7 +73,63 @@ pub use solve::{RigPose, solve, swing_twist};
 
 #[cfg(test)]
 mod tests {
+    use super::rig::RIG;
     use super::*;
+    use crate::skeleton::{Body, KinectJoint, KinectJoint as K, Skeleton, TrackingState};
+    use glam::{DQuat, DVec3};
+
+    /// The rig's two sides are one table: every left joint has a right twin whose parent
+    /// is its parent's twin, at and aiming at the twin Kinect joints, at rest mirrored
+    /// (x negated), with the same default length.
+    #[test]
+    fn the_rig_is_symmetric_and_parent_first() {
+        let twin = |name: &str| {
+            let n = name
+                .replacen("Left", "Right", 1)
+                .replacen("LHip", "RHip", 1)
+                .replacen("LThumb", "RThumb", 1);
+            RigJoint::from_name(&n).unwrap()
+        };
+        let kinect_twin = |k: Option<KinectJoint>| {
+            k.map(|k| {
+                let n = format!("{k:?}").replacen("Left", "Right", 1);
+                KinectJoint::ALL
+                    .into_iter()
+                    .find(|j| format!("{j:?}") == n)
+                    .unwrap()
+            })
+        };
+        let rest = RestPose::default();
+        let mut lefts = 0;
+        for (i, def) in RIG.iter().enumerate() {
+            assert!(def.parent.is_none_or(|p| p < i), "{}", def.name);
+            if !(def.name.starts_with("Left") || def.name.starts_with('L')) {
+                continue;
+            }
+            lefts += 1;
+            let r = twin(def.name);
+            let rd = &RIG[r.0];
+            let twin_or_self = |p: usize| {
+                let n = RIG[p].name;
+                if n.starts_with("Left") || n.starts_with('L') {
+                    twin(n).0
+                } else {
+                    p
+                }
+            };
+            assert_eq!(def.parent.map(twin_or_self), rd.parent, "{}", def.name);
+            assert_eq!(kinect_twin(def.at), rd.at, "{}", def.name);
+            assert_eq!(kinect_twin(def.aim), rd.aim, "{}", def.name);
+            let (a, b) = (rest.directions[i], rest.directions[r.0]);
+            assert!(
+                (a - DVec3::new(-b.x, b.y, b.z)).length() < 1e-12,
+                "{}",
+                def.name
+            );
+            assert_eq!(rest.lengths[i], rest.lengths[r.0], "{}", def.name);
+        }
+        assert_eq!(lefts, 13);
+    }
 
     /// A standing performer facing the sensor (−Z), in T-pose-ish posture with bent
     /// elbows and knees, turned by `yaw` about Y and placed 2.5 m away.

@@ -3,8 +3,8 @@
 
 use super::positions::KinectPositions;
 use super::rig::{RIG, RIG_JOINT_COUNT, Rest, RestPose, RigJoint};
-use crate::skeleton::KinectJoint as K;
 use super::solve::{RigPose, solve};
+use crate::skeleton::KinectJoint as K;
 use glam::{DQuat, DVec3};
 
 /// Leg joints of the rig (thighs, shins, feet, toes), left then right.

@@ -26,8 +26,14 @@
 //!
 //! Keyboard (only when stdin is a terminal; the keys are printed at the start): `0`
 //! neutral, `1`–`9` the listed styles, `+`/`-` intensity ±0.1, `b` bypass on/off.
+//!
+//! The performer's calibrate, recentre and mirror come through the same port and keys:
+//! [`performer`].
+
+pub mod performer;
 
 use crate::capture::osc_in::number;
+use crate::post::calibration::{PerformerCommand, PerformerControls};
 use crate::settings::{KeyError, echo_text as shorten};
 use crate::stage::ControlCommand;
 use crate::style::stream::library::{NEUTRAL, StyleLibrary};
@@ -115,7 +121,8 @@ pub enum Malformed {
     #[error("bundles nested deeper than {MAX_BUNDLE_DEPTH}")]
     TooDeep,
     #[error(
-        "unknown address {0} (expected /moodcast/emotion, /moodcast/intensity or /moodcast/bypass)"
+        "unknown address {0} (expected /moodcast/emotion, /moodcast/intensity, /moodcast/bypass, {addresses})",
+        addresses = performer::ADDRESSES
     )]
     Address(String),
     #[error("{addr}: arguments {found}; expected {expected}")]
@@ -245,31 +252,22 @@ pub fn command_of(message: &rosc::OscMessage) -> Result<ControlCommand, Malforme
                 Err(Malformed::Intensity(crate::formats::number_text(v)))
             }
         }
-        "/moodcast/bypass" => {
-            let on = match message.args.as_slice() {
-                [OscType::Int(i @ (0 | 1))] => Some(*i == 1),
-                [OscType::Long(i @ (0 | 1))] => Some(*i == 1),
-                [OscType::Bool(b)] => Some(*b),
-                [OscType::Float(f)] if *f == 0.0 || *f == 1.0 => Some(*f == 1.0),
-                [OscType::Double(f)] if *f == 0.0 || *f == 1.0 => Some(*f == 1.0),
-                [OscType::String(s)] => match s.trim().to_ascii_lowercase().as_str() {
-                    "1" | "true" => Some(true),
-                    "0" | "false" => Some(false),
-                    _ => None,
-                },
-                _ => None,
-            };
-            on.map(ControlCommand::Bypass)
-                .ok_or_else(|| wrong("one of 0, 1, true, false (1 = bypass, 0 = apply)"))
-        }
+        "/moodcast/bypass" => performer::switch_of(&message.args)
+            .map(ControlCommand::Bypass)
+            .ok_or_else(|| wrong("one of 0, 1, true, false (1 = bypass, 0 = apply)")),
         other => Err(Malformed::Address(shorten(other))),
     }
 }
 
-/// Decodes one datagram into commands (appended to `out`, in order) and the problems of
-/// the messages that were dropped (appended to `problems`). A datagram that is not OSC at
-/// all gives one problem and no command.
-pub fn parse_datagram(bytes: &[u8], out: &mut Vec<ControlCommand>, problems: &mut Vec<Malformed>) {
+/// Decodes one datagram into commands (appended to `out`, in order; the performer's to
+/// `performer`) and the problems of the messages that were dropped (appended to
+/// `problems`). A datagram that is not OSC at all gives one problem and no command.
+pub fn parse_datagram(
+    bytes: &[u8],
+    out: &mut Vec<ControlCommand>,
+    performer: &mut Vec<PerformerCommand>,
+    problems: &mut Vec<Malformed>,
+) {
     if !nesting_ok(bytes) {
         problems.push(Malformed::TooDeep);
         return;
@@ -291,9 +289,13 @@ pub fn parse_datagram(bytes: &[u8], out: &mut Vec<ControlCommand>, problems: &mu
     let mut pending = vec![packet];
     while let Some(p) = pending.pop() {
         match p {
-            OscPacket::Message(m) => match command_of(&m) {
-                Ok(c) => out.push(c),
-                Err(e) => problems.push(e),
+            OscPacket::Message(m) => match performer::command_of(&m) {
+                Some(Ok(c)) => performer.extend(c),
+                Some(Err(e)) => problems.push(e),
+                None => match command_of(&m) {
+                    Ok(c) => out.push(c),
+                    Err(e) => problems.push(e),
+                },
             },
             // Reversed so that the bundle's elements come out in order.
             OscPacket::Bundle(b) => pending.extend(b.content.into_iter().rev()),
@@ -310,6 +312,7 @@ pub struct CommandSink {
     telemetry: Arc<Telemetry>,
     library: Option<StyleLibrary>,
     last_warning: Arc<std::sync::Mutex<Option<Instant>>>,
+    performer: Option<Arc<PerformerControls>>,
 }
 
 impl CommandSink {
@@ -326,6 +329,38 @@ impl CommandSink {
             telemetry,
             library,
             last_warning: Arc::new(std::sync::Mutex::new(None)),
+            performer: None,
+        }
+    }
+
+    /// The same sink, also carrying out the performer's commands on `controls`.
+    pub fn with_performer(mut self, controls: Arc<PerformerControls>) -> CommandSink {
+        self.performer = Some(controls);
+        self
+    }
+
+    /// The performer's controls, if this sink carries them out.
+    pub fn performer(&self) -> Option<&Arc<PerformerControls>> {
+        self.performer.as_ref()
+    }
+
+    /// Carries out a performer's command and logs it with where it came `from`; false
+    /// (and counted as rejected) when this stream has no performer's controls.
+    pub fn perform(&self, command: PerformerCommand, from: &str) -> bool {
+        match &self.performer {
+            Some(p) => {
+                p.apply(command);
+                self.telemetry.control_applied.fetch_add(1, Relaxed);
+                tracing::info!("control: {command} ({from})");
+                true
+            }
+            None => {
+                self.telemetry.control_rejected.fetch_add(1, Relaxed);
+                self.warn(format_args!(
+                    "control: {command} ({from}) ignored: this stream has no performer's controls"
+                ));
+                false
+            }
         }
     }
 
@@ -458,7 +493,7 @@ impl Drop for ControlPort {
 
 fn listen(socket: UdpSocket, sink: CommandSink, policy: &StylePolicy, stop: &AtomicBool) {
     let mut buf = vec![0u8; 65_536];
-    let (mut commands, mut problems) = (Vec::new(), Vec::new());
+    let (mut commands, mut performer, mut problems) = (Vec::new(), Vec::new(), Vec::new());
     while !stop.load(Relaxed) {
         let (n, peer) = match socket.recv_from(&mut buf) {
             Ok(got) => got,
@@ -481,9 +516,13 @@ fn listen(socket: UdpSocket, sink: CommandSink, policy: &StylePolicy, stop: &Ato
         };
         commands.clear();
         problems.clear();
-        parse_datagram(&buf[..n], &mut commands, &mut problems);
+        performer.clear();
+        parse_datagram(&buf[..n], &mut commands, &mut performer, &mut problems);
         for p in &problems {
             sink.malformed(p);
+        }
+        for c in performer.drain(..) {
+            sink.perform(c, &format!("OSC from {peer}"));
         }
         for c in commands.drain(..) {
             let c = match c {
@@ -530,7 +569,9 @@ pub fn key_help(styles: &[String]) -> String {
     for (i, name) in styles.iter().enumerate().take(9) {
         s.push_str(&format!(", {} {name}", i + 1));
     }
-    s.push_str(", +/- intensity, b bypass, Ctrl-C stop");
+    s.push_str(", +/- intensity, b bypass, ");
+    s.push_str(performer::KEY_HELP);
+    s.push_str(", Ctrl-C stop");
     s
 }
 
@@ -604,6 +645,10 @@ fn read_keys(styles: &[String], sink: &CommandSink) {
     while let Ok(1) = stdin.read(&mut byte) {
         if let Some(c) = key_command(byte[0], styles, sink.state()) {
             sink.send(c, &format!("key {}", byte[0] as char));
+        } else if let Some(p) = sink.performer()
+            && let Some(c) = performer::key_command(byte[0], p)
+        {
+            sink.perform(c, &format!("key {}", byte[0] as char));
         }
     }
 }
@@ -656,7 +701,7 @@ mod tests {
 
     fn parse(bytes: &[u8]) -> (Vec<ControlCommand>, Vec<Malformed>) {
         let (mut c, mut p) = (Vec::new(), Vec::new());
-        parse_datagram(bytes, &mut c, &mut p);
+        parse_datagram(bytes, &mut c, &mut Vec::new(), &mut p);
         (c, p)
     }
 

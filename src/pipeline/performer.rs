@@ -1,0 +1,61 @@
+//! The performer's controls on the process thread: after the stage (the style), each
+//! frame's bodies are calibrated and recentred ([`Calibrator`]) and mirrored
+//! ([`MirrorMap`]) as [`PerformerControls`] asks. Before any request, and with mirroring
+//! off, frames pass bit for bit unchanged.
+
+use crate::post::calibration::{Calibrator, PerformerControls};
+use crate::post::mirror::MirrorMap;
+use crate::skeleton::{Frame, Skeleton};
+use crate::stage::{ControlCommand, Stage};
+use std::sync::Arc;
+
+/// A stage followed by the performer's calibration, recentre and mirror.
+pub struct PerformerStage {
+    inner: Box<dyn Stage>,
+    controls: Arc<PerformerControls>,
+    calibrator: Calibrator,
+    mirror: MirrorMap,
+}
+
+impl PerformerStage {
+    /// `inner`, then the performer's controls for bodies of `skeleton`.
+    pub fn new(
+        inner: Box<dyn Stage>,
+        skeleton: &Skeleton,
+        controls: Arc<PerformerControls>,
+    ) -> PerformerStage {
+        PerformerStage {
+            inner,
+            controls,
+            calibrator: Calibrator::new(skeleton),
+            mirror: MirrorMap::of(skeleton),
+        }
+    }
+}
+
+impl Stage for PerformerStage {
+    fn process(&mut self, frame: &mut Frame) {
+        self.calibrator
+            .observe(&self.controls, frame.time_us, &frame.bodies);
+        self.inner.process(frame);
+        self.calibrator
+            .apply(&self.controls, frame.time_us, &mut frame.bodies);
+        if self.controls.mirrored() {
+            for body in frame.bodies.iter_mut() {
+                self.mirror.apply(body);
+            }
+        }
+    }
+
+    fn describe(&self) -> String {
+        self.inner.describe()
+    }
+
+    fn latency_frames(&self) -> usize {
+        self.inner.latency_frames()
+    }
+
+    fn control(&mut self, command: &ControlCommand) {
+        self.inner.control(command);
+    }
+}
