@@ -398,6 +398,7 @@ pub fn start_monitor(
     stage: &dyn Stage,
     telemetry: &Arc<Telemetry>,
     controls: &LiveControls,
+    performer: &Arc<crate::post::calibration::PerformerControls>,
 ) -> anyhow::Result<Option<crate::monitor::Monitor>> {
     use crate::monitor::{Monitor, MonitorSetup, page_styles};
     if !config.monitor.enabled {
@@ -415,6 +416,7 @@ pub fn start_monitor(
         },
         styles: page_styles(),
         controls: controls.page.clone(),
+        performer: Some(performer.clone()),
     };
     let monitor = Monitor::start(&config.monitor, setup)?;
     crate::term::print_line(&format!(
@@ -632,6 +634,7 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
         stage.as_ref(),
         &telemetry,
         &controls,
+        &performer,
     )?;
     let mut sinks = build_sinks(&config)?;
     for s in &mut sinks {

@@ -260,10 +260,7 @@ fn control(request: &Request, hub: &Hub) -> Vec<u8> {
         return refuse_origin(request, hub);
     }
     let (status, body) = match hub.control(&request.body) {
-        Ok(command) => (
-            200,
-            serde_json::json!({"ok": true, "command": command.to_string()}),
-        ),
+        Ok(command) => (200, serde_json::json!({"ok": true, "command": command})),
         Err(error) => (400, serde_json::json!({"ok": false, "error": error})),
     };
     response(status, "application/json", body.to_string().as_bytes())

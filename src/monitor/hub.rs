@@ -231,6 +231,8 @@ impl Hub {
             intensity: controls.map(|c| c.sink.state().intensity()),
             bypass: controls.map(|c| c.sink.state().bypassed()),
             pairs: (!pairs.is_empty()).then_some(pairs),
+            performer: self.setup.performer.as_ref().map(|p| p.status()),
+            mirror: self.setup.performer.as_ref().map(|p| p.mirrored()),
             targets: t.targets(),
             control: ControlCounts {
                 applied: s.control_applied,
@@ -257,7 +259,10 @@ impl Hub {
     /// messages: parsed and validated ([`message::parse_control`]), the style name
     /// through the same policy, then the same command sink. The command passed on, or
     /// why it was dropped (counted).
-    pub fn control(&self, bytes: &[u8]) -> Result<ControlCommand, String> {
+    pub fn control(&self, bytes: &[u8]) -> Result<String, String> {
+        if let Some(parsed) = message::parse_performer(bytes) {
+            return self.perform(parsed);
+        }
         let Some(c) = &self.setup.controls else {
             return Err("this stream has no live controls (pass-through stage)".into());
         };
@@ -280,12 +285,38 @@ impl Hub {
         };
         if c.sink.send(command.clone(), "monitor page") {
             self.counters.commands.fetch_add(1, Relaxed);
-            Ok(command)
+            Ok(command.to_string())
         } else {
             Err(format!(
                 "{command} was dropped: the style could not be loaded or the stage's queue is full"
             ))
         }
+    }
+
+    /// Carries out a performer's command from the page (through the control port's sink
+    /// when the stream has one, so that it is counted and logged alike).
+    fn perform(
+        &self,
+        parsed: Result<crate::post::calibration::PerformerCommand, PageMalformed>,
+    ) -> Result<String, String> {
+        let command = parsed.map_err(|e| self.malformed(&e))?;
+        let Some(performer) = &self.setup.performer else {
+            return Err(format!(
+                "{command}: this stream has no performer's controls"
+            ));
+        };
+        match &self.setup.controls {
+            Some(c) if c.sink.performer().is_some() => {
+                c.sink.perform(command, "monitor page");
+            }
+            _ => {
+                performer.apply(command);
+                self.setup.telemetry.control_applied.fetch_add(1, Relaxed);
+                tracing::info!("control: {command} (monitor page)");
+            }
+        }
+        self.counters.commands.fetch_add(1, Relaxed);
+        Ok(command.to_string())
     }
 
     /// Counts a malformed control message (here and in the control counters), warns at
@@ -363,6 +394,10 @@ struct Status {
     bypass: Option<bool>,
     /// The pairs the stage chose, when it reports them (`Telemetry::pairs`).
     pairs: Option<String>,
+    /// The performer's calibration ("calibrating 0.6 s", "calibrated: hips 0.80 m") and
+    /// mirror (`None`: no performer's controls).
+    performer: Option<String>,
+    mirror: Option<bool>,
     targets: Vec<TargetCounters>,
     control: ControlCounts,
     monitor: MonitorStatus,
@@ -408,6 +443,7 @@ mod tests {
             delay_ms: 133.0,
             styles: super::super::page_styles(),
             controls: None,
+            performer: None,
         };
         Hub::new(setup, 8090, 2)
     }

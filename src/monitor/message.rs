@@ -8,7 +8,10 @@
 //! - `{"emotion": "sad"}` — `/moodcast/emotion s` (a style name; the style policy and
 //!   loading then happen as for OSC);
 //! - `{"intensity": 0.5}` — `/moodcast/intensity f`, 0..2, refused (not clamped) outside;
-//! - `{"bypass": true}` — `/moodcast/bypass i` (a bool, or 0 / 1).
+//! - `{"bypass": true}` — `/moodcast/bypass i` (a bool, or 0 / 1);
+//! - `{"calibrate": "stand"}` (or `"tpose"`, or `true` for standing) —
+//!   `/moodcast/calibrate s`; `{"recentre": true}` — `/moodcast/recentre`;
+//!   `{"mirror": true}` — `/moodcast/mirror i` ([`parse_performer`]).
 //!
 //! Frame layout (little-endian), one WebSocket binary message per frame:
 //! `u8 'F', u8 version (1), u16 joints per body J, u32 seq (low 32 bits), f64 time (s),
@@ -18,6 +21,7 @@
 
 use crate::control::{Malformed, command_of};
 use crate::pipeline::FramePair;
+use crate::post::calibration::PerformerCommand;
 use crate::render::theme;
 use crate::skeleton::{Body, Skeleton, TrackingState};
 use crate::stage::ControlCommand;
@@ -38,7 +42,7 @@ pub enum PageMalformed {
     #[error("not JSON: {0}")]
     NotJson(String),
     #[error(
-        "expected one JSON object with one key, emotion, intensity or bypass (e.g. {{\"emotion\":\"sad\"}}); found {0}"
+        "expected one JSON object with one key, emotion, intensity, bypass, calibrate, recentre or mirror (e.g. {{\"emotion\":\"sad\"}}); found {0}"
     )]
     Shape(String),
     /// What the control port's own validation said.
@@ -82,6 +86,41 @@ pub fn parse_control(bytes: &[u8]) -> Result<ControlCommand, PageMalformed> {
         args: vec![arg],
     })
     .map_err(PageMalformed::Control)
+}
+
+/// The performer's command of a control message from the page (`calibrate`, `recentre`,
+/// `mirror`), validated as the control port validates `/moodcast/calibrate` and the
+/// others; `None` when the message is not one of theirs.
+pub fn parse_performer(bytes: &[u8]) -> Option<Result<PerformerCommand, PageMalformed>> {
+    if bytes.len() > MAX_CONTROL_BYTES {
+        return None;
+    }
+    let value: serde_json::Value = serde_json::from_slice(bytes).ok()?;
+    let object = value.as_object()?;
+    let mut entries = object.iter();
+    let (Some((key, v)), None) = (entries.next(), entries.next()) else {
+        return None;
+    };
+    let shape = || PageMalformed::Shape(crate::settings::echo_text(&value.to_string()));
+    let (addr, args) = match (key.as_str(), v) {
+        ("calibrate", serde_json::Value::Bool(true)) => ("/moodcast/calibrate", vec![]),
+        ("calibrate", serde_json::Value::String(s)) => {
+            ("/moodcast/calibrate", vec![OscType::String(s.clone())])
+        }
+        ("recentre" | "recenter", serde_json::Value::Bool(true)) => ("/moodcast/recentre", vec![]),
+        ("mirror", serde_json::Value::Bool(b)) => ("/moodcast/mirror", vec![OscType::Bool(*b)]),
+        ("calibrate" | "recentre" | "recenter" | "mirror", _) => return Some(Err(shape())),
+        _ => return None,
+    };
+    let message = OscMessage {
+        addr: addr.into(),
+        args,
+    };
+    Some(match crate::control::performer::command_of(&message)? {
+        Ok(Some(c)) => Ok(c),
+        Ok(None) => Err(shape()),
+        Err(e) => Err(PageMalformed::Control(e)),
+    })
 }
 
 /// Appends one frame pair in the frame layout (see the module's doc) to `out`.

@@ -145,6 +145,8 @@ pub struct MonitorSetup {
     pub styles: Vec<String>,
     /// Where control commands go (`None`: the stage cannot be steered; no controls).
     pub controls: Option<PageControls>,
+    /// The performer's calibrate, recentre and mirror (`None`: not on this stream).
+    pub performer: Option<Arc<crate::post::calibration::PerformerControls>>,
 }
 
 /// The control port's machinery, shared with the page so that a click does exactly what
@@ -319,6 +321,7 @@ mod tests {
             delay_ms: 0.0,
             styles: page_styles(),
             controls: None,
+            performer: None,
         };
         let e = Monitor::start(&config, setup).err().unwrap().to_string();
         assert!(e.contains(&format!("127.0.0.1:{port}")), "{e}");

@@ -144,6 +144,11 @@ function onStatus(s) {
     $("intensity-value").textContent = s.intensity.toFixed(2);
   }
   if (typeof s.bypass === "boolean") $("bypass").checked = s.bypass;
+  const hasPerformer = typeof s.performer === "string";
+  for (const id of ["calibrate", "calibrate-tpose", "recentre", "mirror"]) $(id).disabled = !hasPerformer;
+  $("performer-status").textContent = hasPerformer ? s.performer : "";
+  $("st-performer").textContent = hasPerformer ? (s.performer || "not calibrated") : "–";
+  if (typeof s.mirror === "boolean") $("mirror").checked = s.mirror;
 }
 
 async function control(message) {
@@ -167,6 +172,10 @@ $("intensity").addEventListener("input", (e) => {
 });
 $("intensity").addEventListener("change", (e) => control({ intensity: Number(e.target.value) }));
 $("bypass").addEventListener("change", (e) => control({ bypass: e.target.checked }));
+$("calibrate").addEventListener("click", () => control({ calibrate: "stand" }));
+$("calibrate-tpose").addEventListener("click", () => control({ calibrate: "tpose" }));
+$("recentre").addEventListener("click", () => control({ recentre: true }));
+$("mirror").addEventListener("change", (e) => control({ mirror: e.target.checked }));
 
 // Screen coordinates of a world point (metres): front, the camera at the sensor looking
 // at the performer (their left on screen right); side, the performer's right side, facing
