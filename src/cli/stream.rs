@@ -595,12 +595,20 @@ fn check_outputs(args: &StreamArgs, source: &str) -> anyhow::Result<()> {
 
 /// The configuration's OSC targets, a VMC face fading to neutral over the style's
 /// cross-fade time when its body goes.
-fn build_sinks(config: &Config) -> Result<Vec<Box<dyn sink::Sink>>, sink::SinkError> {
+/// The targets, following the performer's calibrations and recentres.
+fn build_sinks(
+    config: &Config,
+    performer: &Arc<crate::post::calibration::PerformerControls>,
+) -> Result<Vec<Box<dyn sink::Sink>>, sink::SinkError> {
     let mut configs = config.sink.clone();
     for s in &mut configs {
         s.vmc.face_fade_s = config.style.crossfade_s;
     }
-    sink::build_all(&configs)
+    let mut sinks = sink::build_all(&configs)?;
+    for s in &mut sinks {
+        s.attach_performer(performer);
+    }
+    Ok(sinks)
 }
 
 pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
@@ -636,10 +644,7 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
         &controls,
         &performer,
     )?;
-    let mut sinks = build_sinks(&config)?;
-    for s in &mut sinks {
-        s.attach_performer(&performer);
-    }
+    let sinks = build_sinks(&config, &performer)?;
     let (mut output, out_status) = match &args.out {
         Some(p) => {
             let (hook, status) = output_writer(
