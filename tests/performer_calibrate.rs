@@ -71,6 +71,8 @@ fn calibrate_then_recentre_on_a_seated_recording() {
         .args(["--osc", &format!("127.0.0.1:{},vrchat", vrchat.port)])
         .arg("--out")
         .arg(&sent_path)
+        .arg("--calibration")
+        .arg(dir.path().join("kept.json"))
         .stdin(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -232,6 +234,53 @@ fn calibrate_then_recentre_on_a_seated_recording() {
         worst * 100.0
     );
     assert!(worst <= 1.0, "{worst}");
+    // The calibration was kept (atomically: a whole JSON file), and the next start
+    // begins with it: floor at 0 and hips at the origin from the first frame.
+    let kept: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("kept.json")).unwrap())
+            .unwrap();
+    let k = &kept["calibration"];
+    eprintln!("kept: {k}");
+    assert!(
+        (k["hip_height_m"].as_f64().unwrap() - standing).abs() < 0.01,
+        "{kept}"
+    );
+    assert!(k["shift"].is_array(), "{kept}");
+    let again = Listener::start(0);
+    let next = dir.path().join("next.mcr");
+    stream(&[
+        "--speed",
+        "0",
+        "--source",
+        source.to_str().unwrap(),
+        "--control-port",
+        "0",
+        "--calibration",
+        dir.path().join("kept.json").to_str().unwrap(),
+        "--osc",
+        &format!("127.0.0.1:{},vmc", again.port),
+        "--out",
+        next.to_str().unwrap(),
+    ]);
+    let first = avatars_support::vmc_frames(
+        &again.collect(Duration::from_millis(1500), Duration::from_secs(60)),
+    );
+    let (next, _) = read_clip(&next, &ReadOptions::default()).unwrap();
+    // Frame 150: where the performer stood at the recentre (at frame 0 they were 0.3 m
+    // nearer the sensor and 13 cm lower).
+    let f = 150;
+    let p0 = joint(&next, f, K::SpineBase).unwrap();
+    let h0 = first[f].bone("Hips").unwrap().0.y;
+    eprintln!(
+        "next start with the kept calibration, frame {f}: VMC Hips {h0:.3}, sent pelvis ({:.3}, {:.3}, {:.3})",
+        p0.x, p0.y, p0.z
+    );
+    assert!(
+        (h0 - standing).abs() < 0.02 && (p0.y - standing).abs() < 0.05,
+        "{h0} {p0}"
+    );
+    assert!(p0.x.hypot(p0.z) < 0.1, "{p0}");
+
     // And the VMC Hips height moves smoothly through the calibration.
     let steps: f64 = (lifted..calibrated + 2)
         .map(|f| (vmc_hips(f) - vmc_hips(f - 1)).abs())

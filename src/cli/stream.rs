@@ -133,6 +133,11 @@ pub struct StreamArgs {
     /// preview looks, for every schema (live: key m, /moodcast/mirror i, the page).
     #[arg(long)]
     pub mirror: bool,
+    /// Keep each calibration in FILE (JSON, written atomically) and start with the one
+    /// kept there, if any: its floor, standing hip height and recentre apply to every body
+    /// from its first frame.
+    #[arg(long, value_name = "FILE")]
+    pub calibration: Option<PathBuf>,
     /// OSC control port on 127.0.0.1 (/moodcast/emotion, /moodcast/intensity, /moodcast/bypass);
     /// default 9100; 0 = off. Given with --emotion neutral, starts the stage unstyled,
     /// ready to switch [control.port].
@@ -595,6 +600,27 @@ fn check_outputs(args: &StreamArgs, source: &str) -> anyhow::Result<()> {
 
 /// The configuration's OSC targets, a VMC face fading to neutral over the style's
 /// cross-fade time when its body goes.
+/// The performer's controls: `--mirror`, and the calibration kept in `--calibration FILE`.
+fn performer_controls(
+    args: &StreamArgs,
+) -> anyhow::Result<Arc<crate::post::calibration::PerformerControls>> {
+    let kept = match &args.calibration {
+        Some(p) => crate::post::calibration_file::load(p)?,
+        None => None,
+    };
+    if let (Some(k), Some(p)) = (&kept, &args.calibration) {
+        tracing::info!(
+            "calibration from {}: floor at {:.3} m, hips {:.3} m above it",
+            p.display(),
+            k.floor_y,
+            k.hip_height_m
+        );
+    }
+    Ok(Arc::new(
+        crate::post::calibration::PerformerControls::new(args.mirror).with_start(kept),
+    ))
+}
+
 /// The targets, following the performer's calibrations and recentres.
 fn build_sinks(
     config: &Config,
@@ -632,9 +658,7 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
         &telemetry,
         args.control_port.is_some_and(|p| p != 0) || config.monitor.enabled,
     )?;
-    let performer = Arc::new(crate::post::calibration::PerformerControls::new(
-        args.mirror,
-    ));
+    let performer = performer_controls(&args)?;
     let controls = start_controls(&config, library, &telemetry, &performer);
     let mut monitor = start_monitor(
         &config,
@@ -697,6 +721,7 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
             tap: monitor.as_mut().and_then(crate::monitor::Monitor::take_tap),
             glitch_filter: config.stream.glitch_filter,
             performer: Some(performer),
+            keep_calibration: args.calibration.clone(),
         },
         stop,
         telemetry,

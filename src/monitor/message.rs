@@ -276,9 +276,33 @@ mod tests {
         assert!(matches!(e, PageMalformed::Shape(_)), "{e}");
         let e = parse_control(br#"{"volume":1}"#).unwrap_err();
         assert!(
-            e.to_string().contains("emotion, intensity or bypass"),
+            e.to_string()
+                .contains("emotion, intensity, bypass, calibrate, recentre or mirror"),
             "{e}"
         );
+        // The performer's: taken as the control port takes them.
+        use crate::post::calibration::{CalibrationPose, PerformerCommand as P};
+        assert_eq!(
+            parse_performer(br#"{"calibrate":"tpose"}"#),
+            Some(Ok(P::Calibrate(CalibrationPose::TPose)))
+        );
+        assert_eq!(
+            parse_performer(br#"{"recentre":true}"#),
+            Some(Ok(P::Recentre))
+        );
+        assert_eq!(
+            parse_performer(br#"{"mirror":false}"#),
+            Some(Ok(P::Mirror(false)))
+        );
+        assert_eq!(parse_performer(br#"{"emotion":"sad"}"#), None);
+        let e = parse_performer(br#"{"calibrate":"sit"}"#)
+            .unwrap()
+            .unwrap_err();
+        assert!(e.to_string().contains("stand or tpose"), "{e}");
+        let e = parse_performer(br#"{"mirror":"yes"}"#)
+            .unwrap()
+            .unwrap_err();
+        assert!(matches!(e, PageMalformed::Shape(_)), "{e}");
         assert!(matches!(
             parse_control(b"sad"),
             Err(PageMalformed::NotJson(_))

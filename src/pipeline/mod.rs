@@ -64,6 +64,9 @@ pub struct PipelineOptions {
     /// The performer's calibrate, recentre and mirror ([`PerformerStage`]), applied after
     /// the stage; `None`: frames leave the stage as it made them.
     pub performer: Option<Arc<PerformerControls>>,
+    /// Where each new calibration is kept (`--calibration FILE`), written atomically by
+    /// the thread that prints the status (never the process thread).
+    pub keep_calibration: Option<std::path::PathBuf>,
 }
 
 /// A stage with the live glitch filter (`skeleton::glitch`) in front of it, counting
@@ -356,7 +359,9 @@ pub fn run(
             options.status_interval,
             delay_ms,
             &telemetry,
-            performer.as_deref(),
+            performer
+                .as_deref()
+                .zip(Some(options.keep_calibration.as_deref())),
         );
         (
             capture

@@ -14,11 +14,18 @@ pub(super) fn print_status(
     interval: Option<Duration>,
     delay_ms: f64,
     t: &Telemetry,
-    performer: Option<&PerformerControls>,
+    performer: Option<(&PerformerControls, Option<&std::path::Path>)>,
 ) {
     let mut last_status = Instant::now();
     let mut last_sent = 0u64;
+    let mut kept = 0u64;
+    let keep = |kept: &mut u64| {
+        if let Some((p, Some(path))) = performer {
+            crate::post::calibration_file::save_if_new(p, path, kept);
+        }
+    };
     while !done.load(Relaxed) {
+        keep(&mut kept);
         // Woken early by the sink thread when it ends (spurious wake-ups only mean one
         // more look at the flag).
         std::thread::park_timeout(Duration::from_millis(20));
@@ -34,7 +41,7 @@ pub(super) fn print_status(
             if !pairs.is_empty() {
                 line.push_str(&format!("  pairs {pairs}"));
             }
-            if let Some(p) = performer {
+            if let Some((p, _)) = performer {
                 let said = p.status();
                 if !said.is_empty() {
                     line.push_str(&format!("  {said}"));
@@ -43,6 +50,7 @@ pub(super) fn print_status(
             crate::term::draw_status(&line);
         }
     }
+    keep(&mut kept);
     crate::term::end_status();
 }
 

@@ -19,6 +19,7 @@
 //! world's, with the same fade as the world's, so that the avatar's hips move from the
 //! old height to the new smoothly.
 
+use super::calibration_file::Kept;
 use crate::skeleton::{Body, KinectJoint, Skeleton};
 use glam::DVec3;
 use std::sync::Mutex;
@@ -167,6 +168,11 @@ pub struct PerformerControls {
     recentre: AtomicU64,
     mirror: AtomicBool,
     board: Mutex<Board>,
+    /// What every new body starts with (a kept calibration), if anything.
+    start: Option<Kept>,
+    /// The calibration to keep (the last one done, with the last recentre), and how many
+    /// times it changed.
+    latest: Mutex<Option<(u64, Kept)>>,
 }
 
 /// What the process thread publishes.
@@ -183,6 +189,29 @@ impl PerformerControls {
         let c = PerformerControls::default();
         c.mirror.store(mirror, Relaxed);
         c
+    }
+
+    /// The same controls, starting every new body with `kept` (`--calibration FILE`).
+    pub fn with_start(mut self, kept: Option<Kept>) -> PerformerControls {
+        self.start = kept;
+        if let (Some(k), Ok(mut latest)) = (kept, self.latest.lock()) {
+            *latest = Some((0, k));
+        }
+        self
+    }
+
+    /// The calibration to keep and its version (0: the one loaded at the start).
+    pub fn latest(&self) -> Option<(u64, Kept)> {
+        self.latest.lock().ok().and_then(|l| *l)
+    }
+
+    fn keep(&self, update: impl FnOnce(Option<Kept>) -> Option<Kept>) {
+        if let Ok(mut latest) = self.latest.lock() {
+            let version = latest.map_or(0, |(v, _)| v) + 1;
+            if let Some(k) = update(latest.map(|(_, k)| k)) {
+                *latest = Some((version, k));
+            }
+        }
     }
 
     /// Applies a command (from any of the three places).
@@ -360,7 +389,7 @@ impl Calibrator {
 
     /// The slot of body `id`, taking a free one (or the one seen longest ago) for a new
     /// body; `None` only with no slots at all.
-    fn slot(&mut self, id: u32, now_us: i64) -> &mut Slot {
+    fn slot(&mut self, id: u32, now_us: i64, start: Option<Kept>) -> &mut Slot {
         let found = self
             .slots
             .iter()
@@ -376,7 +405,9 @@ impl Calibrator {
                 })
         });
         if found.is_none() {
-            self.slots[i] = Some(Slot {
+            // A new body (or one with a kept calibration) is published at once.
+            self.changed |= start.is_some();
+            let mut slot = Slot {
                 record: BodyCalibration {
                     body: id,
                     ..BodyCalibration::default()
@@ -385,9 +416,34 @@ impl Calibrator {
                 lift: None,
                 shift: None,
                 last_seen_us: now_us,
-            });
+            };
+            if let Some(k) = start {
+                Self::start_with(&mut slot, &k, now_us);
+            }
+            self.slots[i] = Some(slot);
         }
         self.slots[i].as_mut().expect("filled above")
+    }
+
+    /// A new body starting with a kept calibration: in effect at once (no fade).
+    fn start_with(slot: &mut Slot, k: &Kept, now_us: i64) {
+        let done = Fade {
+            start_us: now_us,
+            duration_us: 0,
+        };
+        let held = |v: DVec3| Moving {
+            from: v,
+            to: v,
+            fade: done,
+        };
+        slot.lift = Some(held(DVec3::new(0.0, -k.floor_y, 0.0)));
+        let r = &mut slot.record;
+        (r.floor_since, r.floor_y, r.pose, r.done) = (Some(done), Some(k.floor_y), k.pose, 1);
+        r.hips = Some((done, None, k.hip_height_m));
+        if let Some([x, z]) = k.shift {
+            slot.shift = Some(held(DVec3::new(x, 0.0, z)));
+            slot.record.origin_since = Some(done);
+        }
     }
 
     /// The pelvis and the lowest foot of `body`, if both are there (any tracking state
@@ -419,14 +475,27 @@ impl Calibrator {
         self.changed |= new_calibration;
         for body in bodies {
             let measured = self.measure(body);
-            let slot = self.slot(body.id, time_us);
+            let slot = self.slot(body.id, time_us, controls.start);
             slot.last_seen_us = time_us;
             if new_calibration {
                 slot.samples.n = 0;
                 slot.record.pose = pose;
                 slot.record.measuring = Some((time_us, time_us + (CALIBRATION_S * 1e6) as i64));
             }
-            self.changed |= Self::sample(slot, measured, time_us);
+            let finished = Self::sample(slot, measured, time_us).then_some(slot.record);
+            if let Some(r) = finished {
+                self.changed = true;
+                if let (Some(floor_y), Some((_, _, hip_height_m))) = (r.floor_y, r.hips) {
+                    controls.keep(|old| {
+                        Some(Kept {
+                            pose: r.pose,
+                            floor_y,
+                            hip_height_m,
+                            shift: old.and_then(|o| o.shift),
+                        })
+                    });
+                }
+            }
         }
     }
 
@@ -439,15 +508,23 @@ impl Calibrator {
         self.changed |= recentre;
         for body in bodies.iter_mut() {
             let pelvis = self.measure(body).map(|(p, _)| p);
-            let slot = self.slot(body.id, time_us);
+            let slot = self.slot(body.id, time_us, controls.start);
             if recentre && let Some(pelvis) = pelvis {
                 let now = slot.shift.map_or(DVec3::ZERO, |m| m.at(time_us));
                 let fade = Fade::from(time_us);
                 slot.record.origin_since.get_or_insert(fade);
+                let to = DVec3::new(-pelvis.x, 0.0, -pelvis.z);
                 slot.shift = Some(Moving {
                     from: now,
-                    to: DVec3::new(-pelvis.x, 0.0, -pelvis.z),
+                    to,
                     fade,
+                });
+                // Kept with the calibration it goes with (alone, it is not kept).
+                controls.keep(|old| {
+                    old.map(|o| Kept {
+                        shift: Some([to.x, to.z]),
+                        ..o
+                    })
                 });
             }
             let offset = slot.lift.map_or(DVec3::ZERO, |m| m.at(time_us))

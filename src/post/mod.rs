@@ -2,6 +2,7 @@
 
 pub mod bones;
 pub mod calibration;
+pub mod calibration_file;
 pub mod mirror;
 pub mod one_euro;
 pub mod retarget;
