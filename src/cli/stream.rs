@@ -603,6 +603,7 @@ fn check_outputs(args: &StreamArgs, source: &str) -> anyhow::Result<()> {
 /// The performer's controls: `--mirror`, and the calibration kept in `--calibration FILE`.
 fn performer_controls(
     args: &StreamArgs,
+    config: &Config,
 ) -> anyhow::Result<Arc<crate::post::calibration::PerformerControls>> {
     let kept = match &args.calibration {
         Some(p) => crate::post::calibration_file::load(p)?,
@@ -616,8 +617,11 @@ fn performer_controls(
             k.hip_height_m
         );
     }
+    let smoothing = config.sink.iter().map(|s| s.smoothing).fold(0.0, f64::max);
     Ok(Arc::new(
-        crate::post::calibration::PerformerControls::new(args.mirror).with_start(kept),
+        crate::post::calibration::PerformerControls::new(args.mirror)
+            .with_start(kept)
+            .with_smoothing(smoothing),
     ))
 }
 
@@ -658,7 +662,7 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
         &telemetry,
         args.control_port.is_some_and(|p| p != 0) || config.monitor.enabled,
     )?;
-    let performer = performer_controls(&args)?;
+    let performer = performer_controls(&args, &config)?;
     let controls = start_controls(&config, library, &telemetry, &performer);
     let mut monitor = start_monitor(
         &config,

@@ -7,10 +7,15 @@
 //!   the performer standing straight (`stand`, the default) or in a T-pose (`tpose`);
 //! - `/moodcast/recentre` (or `/moodcast/recenter`) — the origin under the performer;
 //! - `/moodcast/mirror i` — 1 mirrored, 0 not (bools, floats and `"true"` too);
+//! - `/moodcast/smoothing f` — the smoothing knob for every target, 0 (off) to 1 (the
+//!   heaviest), mapped onto the One Euro filter's minimum cutoff and beta
+//!   ([`crate::post::smoothing::knob_params`]); `/moodcast/smoothing/min_cutoff f` (Hz,
+//!   > 0) and `/moodcast/smoothing/beta f` (>= 0) set those directly;
 //! - `/VMC/Ext/Set/Calib/Exec i mode` — VMC's calibration request (any mode: normal, MR
 //!   hand, MR floor) is a calibration; `/VMC/Ext/Set/Calib/Ready` is taken and ignored.
 //!
-//! Keys: `c` calibrate (standing), `t` calibrate (T-pose), `r` recentre, `m` mirror on/off.
+//! Keys: `c` calibrate (standing), `t` calibrate (T-pose), `r` recentre, `m` mirror on/off,
+//! `[` / `]` smoothing −/+ 0.1.
 
 use super::Malformed;
 use crate::post::calibration::{CalibrationPose, PerformerCommand, PerformerControls};
@@ -18,7 +23,17 @@ use crate::settings::echo_text as shorten;
 use rosc::{OscMessage, OscType};
 
 /// The addresses of the performer's controls (for the "expected" of an unknown address).
-pub const ADDRESSES: &str = "/moodcast/calibrate, /moodcast/recentre, /moodcast/mirror";
+pub const ADDRESSES: &str =
+    "/moodcast/calibrate, /moodcast/recentre, /moodcast/mirror, /moodcast/smoothing";
+
+/// The keys' smoothing step.
+pub const SMOOTHING_STEP: f64 = 0.1;
+
+/// One number in `range` (ints and doubles too), or `None`.
+fn number_in(args: &[OscType], ok: impl Fn(f64) -> bool) -> Option<f64> {
+    let [arg] = args else { return None };
+    crate::capture::osc_in::number(arg).filter(|v| v.is_finite() && ok(*v))
+}
 
 /// A 0/1 switch as the control port takes them (`/moodcast/bypass`, `/moodcast/mirror`).
 pub fn switch_of(args: &[OscType]) -> Option<bool> {
@@ -60,6 +75,15 @@ pub fn command_of(message: &OscMessage) -> Option<Result<Option<PerformerCommand
         "/moodcast/mirror" => switch_of(&message.args)
             .map(|on| Some(PerformerCommand::Mirror(on)))
             .ok_or_else(|| wrong("one of 0, 1, true, false (1 = mirrored)")),
+        "/moodcast/smoothing" => number_in(&message.args, |v| (0.0..=1.0).contains(&v))
+            .map(|k| Some(PerformerCommand::Smoothing(k)))
+            .ok_or_else(|| wrong("one number, 0 (off) to 1 (the heaviest)")),
+        "/moodcast/smoothing/min_cutoff" => number_in(&message.args, |v| v > 0.0 && v <= 100.0)
+            .map(|hz| Some(PerformerCommand::SmoothingCutoff(hz)))
+            .ok_or_else(|| wrong("one frequency, Hz (0 < f <= 100)")),
+        "/moodcast/smoothing/beta" => number_in(&message.args, |v| (0.0..=100.0).contains(&v))
+            .map(|b| Some(PerformerCommand::SmoothingBeta(b)))
+            .ok_or_else(|| wrong("one number, 0..100")),
         "/VMC/Ext/Set/Calib/Exec" => match message.args.as_slice() {
             [] | [OscType::Int(_)] => Ok(Some(PerformerCommand::Calibrate(CalibrationPose::TPose))),
             _ => Err(wrong("one int (the calibration mode)")),
@@ -69,9 +93,17 @@ pub fn command_of(message: &OscMessage) -> Option<Result<Option<PerformerCommand
     })
 }
 
-/// What a key does (`c`, `t`, `r`, `m`), given whether mirroring is on now.
+/// What a key does (`c`, `t`, `r`, `m`, `[`, `]`), given whether mirroring is on now and
+/// the smoothing knob in effect.
 pub fn key_command(key: u8, controls: &PerformerControls) -> Option<PerformerCommand> {
+    let knob = controls.smoothing_knob();
     match key {
+        b'[' => Some(PerformerCommand::Smoothing(
+            ((knob - SMOOTHING_STEP) * 10.0).round().max(0.0) / 10.0,
+        )),
+        b']' => Some(PerformerCommand::Smoothing(
+            ((knob + SMOOTHING_STEP) * 10.0).round().min(10.0) / 10.0,
+        )),
         b'c' | b'C' => Some(PerformerCommand::Calibrate(CalibrationPose::Stand)),
         b't' | b'T' => Some(PerformerCommand::Calibrate(CalibrationPose::TPose)),
         b'r' | b'R' => Some(PerformerCommand::Recentre),
@@ -81,7 +113,7 @@ pub fn key_command(key: u8, controls: &PerformerControls) -> Option<PerformerCom
 }
 
 /// The keys' help, appended to the style keys'.
-pub const KEY_HELP: &str = "c calibrate, t calibrate (T-pose), r recentre, m mirror";
+pub const KEY_HELP: &str = "c calibrate, t calibrate (T-pose), r recentre, m mirror, [/] smoothing";
 
 #[cfg(test)]
 mod tests {
@@ -141,5 +173,24 @@ mod tests {
         assert_eq!(key_command(b'm', &controls), Some(P::Mirror(false)));
         assert_eq!(key_command(b'r', &controls), Some(P::Recentre));
         assert_eq!(key_command(b'x', &controls), None);
+        assert_eq!(key_command(b']', &controls), Some(P::Smoothing(0.1)));
+        assert_eq!(key_command(b'[', &controls), Some(P::Smoothing(0.0)));
+        controls.apply(P::Smoothing(0.95));
+        assert_eq!(key_command(b']', &controls), Some(P::Smoothing(1.0)));
+        assert_eq!(
+            command_of(&msg("/moodcast/smoothing", vec![OscType::Float(0.5)])),
+            Some(Ok(Some(P::Smoothing(0.5))))
+        );
+        assert_eq!(
+            command_of(&msg(
+                "/moodcast/smoothing/min_cutoff",
+                vec![OscType::Int(2)]
+            )),
+            Some(Ok(Some(P::SmoothingCutoff(2.0))))
+        );
+        let e = command_of(&msg("/moodcast/smoothing", vec![OscType::Float(1.5)]))
+            .unwrap()
+            .unwrap_err();
+        assert!(e.to_string().contains("0 (off) to 1"), "{e}");
     }
 }

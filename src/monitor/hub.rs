@@ -233,6 +233,13 @@ impl Hub {
             pairs: (!pairs.is_empty()).then_some(pairs),
             performer: self.setup.performer.as_ref().map(|p| p.status()),
             mirror: self.setup.performer.as_ref().map(|p| p.mirrored()),
+            smoothing: self.setup.performer.as_ref().map(|p| p.smoothing_knob()),
+            smoothing_ms: self
+                .setup
+                .performer
+                .as_ref()
+                .and_then(|p| p.smoothing.lag_ms()),
+            smoothing_text: self.setup.performer.as_ref().map(|p| p.smoothing_status()),
             targets: t.targets(),
             control: ControlCounts {
                 applied: s.control_applied,
@@ -398,6 +405,11 @@ struct Status {
     /// mirror (`None`: no performer's controls).
     performer: Option<String>,
     mirror: Option<bool>,
+    /// The smoothing knob in effect (0..1), the latency it adds as measured on the motion,
+    /// ms, and in words (`None`: no performer's controls).
+    smoothing: Option<f64>,
+    smoothing_ms: Option<f64>,
+    smoothing_text: Option<String>,
     targets: Vec<TargetCounters>,
     control: ControlCounts,
     monitor: MonitorStatus,

@@ -11,7 +11,9 @@
 //! - `{"bypass": true}` — `/moodcast/bypass i` (a bool, or 0 / 1);
 //! - `{"calibrate": "stand"}` (or `"tpose"`, or `true` for standing) —
 //!   `/moodcast/calibrate s`; `{"recentre": true}` — `/moodcast/recentre`;
-//!   `{"mirror": true}` — `/moodcast/mirror i` ([`parse_performer`]).
+//!   `{"mirror": true}` — `/moodcast/mirror i`; `{"smoothing": 0.5}` —
+//!   `/moodcast/smoothing f` (and `smoothing_min_cutoff`, `smoothing_beta`)
+//!   ([`parse_performer`]).
 //!
 //! Frame layout (little-endian), one WebSocket binary message per frame:
 //! `u8 'F', u8 version (1), u16 joints per body J, u32 seq (low 32 bits), f64 time (s),
@@ -42,7 +44,7 @@ pub enum PageMalformed {
     #[error("not JSON: {0}")]
     NotJson(String),
     #[error(
-        "expected one JSON object with one key, emotion, intensity, bypass, calibrate, recentre or mirror (e.g. {{\"emotion\":\"sad\"}}); found {0}"
+        "expected one JSON object with one key, emotion, intensity, bypass, calibrate, recentre, mirror or smoothing (e.g. {{\"emotion\":\"sad\"}}); found {0}"
     )]
     Shape(String),
     /// What the control port's own validation said.
@@ -109,7 +111,28 @@ pub fn parse_performer(bytes: &[u8]) -> Option<Result<PerformerCommand, PageMalf
         }
         ("recentre" | "recenter", serde_json::Value::Bool(true)) => ("/moodcast/recentre", vec![]),
         ("mirror", serde_json::Value::Bool(b)) => ("/moodcast/mirror", vec![OscType::Bool(*b)]),
-        ("calibrate" | "recentre" | "recenter" | "mirror", _) => return Some(Err(shape())),
+        ("smoothing", serde_json::Value::Number(n)) => (
+            "/moodcast/smoothing",
+            vec![OscType::Double(n.as_f64().unwrap_or(f64::NAN))],
+        ),
+        ("smoothing_min_cutoff", serde_json::Value::Number(n)) => (
+            "/moodcast/smoothing/min_cutoff",
+            vec![OscType::Double(n.as_f64().unwrap_or(f64::NAN))],
+        ),
+        ("smoothing_beta", serde_json::Value::Number(n)) => (
+            "/moodcast/smoothing/beta",
+            vec![OscType::Double(n.as_f64().unwrap_or(f64::NAN))],
+        ),
+        (
+            "calibrate"
+            | "recentre"
+            | "recenter"
+            | "mirror"
+            | "smoothing"
+            | "smoothing_min_cutoff"
+            | "smoothing_beta",
+            _,
+        ) => return Some(Err(shape())),
         _ => return None,
     };
     let message = OscMessage {
@@ -277,7 +300,7 @@ mod tests {
         let e = parse_control(br#"{"volume":1}"#).unwrap_err();
         assert!(
             e.to_string()
-                .contains("emotion, intensity, bypass, calibrate, recentre or mirror"),
+                .contains("emotion, intensity, bypass, calibrate, recentre, mirror or smoothing"),
             "{e}"
         );
         // The performer's: taken as the control port takes them.

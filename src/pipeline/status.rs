@@ -42,9 +42,10 @@ pub(super) fn print_status(
                 line.push_str(&format!("  pairs {pairs}"));
             }
             if let Some((p, _)) = performer {
-                let said = p.status();
-                if !said.is_empty() {
-                    line.push_str(&format!("  {said}"));
+                for said in [p.status(), p.smoothing_status()] {
+                    if !said.is_empty() {
+                        line.push_str(&format!("  {said}"));
+                    }
                 }
             }
             crate::term::draw_status(&line);

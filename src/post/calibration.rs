@@ -20,6 +20,7 @@
 //! old height to the new smoothly.
 
 use super::calibration_file::Kept;
+use super::smoothing::LiveSmoothing;
 use crate::skeleton::{Body, KinectJoint, Skeleton};
 use glam::DVec3;
 use std::sync::Mutex;
@@ -72,6 +73,12 @@ pub enum PerformerCommand {
     Recentre,
     /// Mirror on (true) or off.
     Mirror(bool),
+    /// The smoothing knob, 0..1, for every target.
+    Smoothing(f64),
+    /// The One Euro filter's minimum cutoff, Hz, for every target.
+    SmoothingCutoff(f64),
+    /// The One Euro filter's beta, for every target.
+    SmoothingBeta(f64),
 }
 
 impl std::fmt::Display for PerformerCommand {
@@ -81,6 +88,9 @@ impl std::fmt::Display for PerformerCommand {
             PerformerCommand::Recentre => f.write_str("recentre"),
             PerformerCommand::Mirror(true) => f.write_str("mirror on"),
             PerformerCommand::Mirror(false) => f.write_str("mirror off"),
+            PerformerCommand::Smoothing(k) => write!(f, "smoothing {k:.2}"),
+            PerformerCommand::SmoothingCutoff(hz) => write!(f, "smoothing min cutoff {hz} Hz"),
+            PerformerCommand::SmoothingBeta(b) => write!(f, "smoothing beta {b}"),
         }
     }
 }
@@ -173,6 +183,10 @@ pub struct PerformerControls {
     /// The calibration to keep (the last one done, with the last recentre), and how many
     /// times it changed.
     latest: Mutex<Option<(u64, Kept)>>,
+    /// The smoothing set live.
+    pub smoothing: LiveSmoothing,
+    /// The targets' own `smoothing=` (the largest), before any live setting.
+    configured_smoothing: f64,
 }
 
 /// What the process thread publishes.
@@ -200,6 +214,22 @@ impl PerformerControls {
         self
     }
 
+    /// The same controls, the targets being configured with `smoothing = k` (the largest).
+    pub fn with_smoothing(mut self, k: f64) -> PerformerControls {
+        self.configured_smoothing = k;
+        self
+    }
+
+    /// The smoothing knob in effect (the live one, else the targets' own).
+    pub fn smoothing_knob(&self) -> f64 {
+        self.smoothing.knob().unwrap_or(self.configured_smoothing)
+    }
+
+    /// What the status line and the page say of the smoothing (nothing while off).
+    pub fn smoothing_status(&self) -> String {
+        self.smoothing.status(self.configured_smoothing)
+    }
+
     /// The calibration to keep and its version (0: the one loaded at the start).
     pub fn latest(&self) -> Option<(u64, Kept)> {
         self.latest.lock().ok().and_then(|l| *l)
@@ -225,6 +255,9 @@ impl PerformerControls {
                 self.recentre.fetch_add(1, Relaxed);
             }
             PerformerCommand::Mirror(on) => self.mirror.store(on, Relaxed),
+            PerformerCommand::Smoothing(k) => self.smoothing.set_knob(k),
+            PerformerCommand::SmoothingCutoff(hz) => self.smoothing.set_min_cutoff(hz),
+            PerformerCommand::SmoothingBeta(b) => self.smoothing.set_beta(b),
         }
     }
 

@@ -6,6 +6,7 @@ pub mod calibration_file;
 pub mod mirror;
 pub mod one_euro;
 pub mod retarget;
+pub mod smoothing;
 
 use crate::settings::KeyError;
 use serde::{Deserialize, Serialize};

@@ -163,6 +163,11 @@ pub struct SinkConfig {
     /// `/new_user` + `/new_skel`, the native `/moodcast/body/new`), so that a receiver
     /// started after a body appeared creates it; 0 = only when a body appears.
     pub announce_s: f64,
+    /// Smoothing of what this target sends, 0 (none, the default) to 1 (the heaviest):
+    /// the One Euro filter on every joint ([`crate::post::smoothing::knob_params`]);
+    /// changed live for every target by `/moodcast/smoothing`, the keys and the page.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub smoothing: f64,
     /// `[sink.osceleton]`: options of the `osceleton` schema.
     pub osceleton: OsceletonOptions,
     /// `[sink.vmc]`: options of the `vmc` schema.
@@ -184,12 +189,17 @@ impl Default for SinkConfig {
             bodies: None,
             bundles: None,
             announce_s: 1.0,
+            smoothing: 0.0,
             osceleton: OsceletonOptions::default(),
             vmc: VmcOptions::default(),
             vrchat: VrchatOptions::default(),
             nimate: NimateOptions::default(),
         }
     }
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// `bodies` as written in TOML: a word or list in a string, one id, or an array of ids.
@@ -334,6 +344,13 @@ impl SinkConfig {
                 key("announce_s"),
                 self.announce_s,
                 "seconds >= 0 (0 = announce a body only when it appears)",
+            ));
+        }
+        if !(self.smoothing.is_finite() && (0.0..=1.0).contains(&self.smoothing)) {
+            return Err(KeyError::new(
+                key("smoothing"),
+                self.smoothing,
+                "0 (no smoothing) to 1 (the heaviest)",
             ));
         }
         let coordinates = self.coordinates_preset().ok_or_else(|| {

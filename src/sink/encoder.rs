@@ -31,6 +31,8 @@ pub struct FrameView<'a> {
     pub end: bool,
     /// The target's coordinate preset.
     pub coordinates: Coordinates,
+    /// The smoothing knob this frame was smoothed with (`None`: not smoothed).
+    pub smoothing: Option<f32>,
 }
 
 /// One schema: turns a frame into OSC messages pushed onto `out`.
@@ -75,6 +77,12 @@ pub struct FrameEncoder {
     empty: Frame,
     /// True once a frame has been encoded (the end is reported only after one).
     encoded_any: bool,
+    /// `smoothing =` of the target; the live setting is in `performer`.
+    smoothing: f64,
+    smoother: crate::post::smoothing::Smoother,
+    /// The frame as smoothed (reused: no allocation once its buffers have the size).
+    smoothed: Frame,
+    performer: Option<std::sync::Arc<PerformerControls>>,
 }
 
 impl FrameEncoder {
@@ -114,6 +122,10 @@ impl FrameEncoder {
             last_style: crate::skeleton::StyleTag::default(),
             empty: Frame::default(),
             encoded_any: false,
+            smoothing: config.smoothing,
+            smoother: crate::post::smoothing::Smoother::default(),
+            smoothed: Frame::default(),
+            performer: None,
         }
     }
 
@@ -124,7 +136,19 @@ impl FrameEncoder {
 
     /// See [`SchemaEncoder::attach_performer`].
     pub fn attach_performer(&mut self, controls: std::sync::Arc<PerformerControls>) {
+        self.performer = Some(controls.clone());
         self.encoder.attach_performer(controls);
+    }
+
+    /// The smoothing in effect: the knob and the filter's parameters (`None`: off).
+    fn smoothing(&self) -> (f64, Option<crate::post::one_euro::OneEuroParams>) {
+        match &self.performer {
+            Some(p) => p.smoothing.params(self.smoothing),
+            None => (
+                self.smoothing,
+                crate::post::smoothing::knob_params(self.smoothing),
+            ),
+        }
     }
 
     fn select(&mut self, frame: &Frame) {
@@ -160,9 +184,26 @@ impl FrameEncoder {
         if !self.rate.admit(frame.time_us) {
             return None;
         }
-        self.select(frame);
-        let announce = self.announce_due(frame.time_us);
-        Some(self.encode_selected(frame, skeleton, announce, false))
+        let (knob, params) = self.smoothing();
+        if params.is_none() && !self.smoother.is_on() {
+            self.select(frame);
+            let announce = self.announce_due(frame.time_us);
+            return Some(self.encode_selected(frame, skeleton, announce, false, None));
+        }
+        // Smoothed (or just turned off: the smoother forgets): a copy, filtered.
+        let mut smoothed = std::mem::take(&mut self.smoothed);
+        smoothed.copy_from(frame);
+        self.smoother
+            .apply(&mut smoothed.bodies, frame.time_us, params);
+        if let Some(p) = &self.performer {
+            p.smoothing.publish_lag(self.smoother.lag_ms());
+        }
+        self.select(&smoothed);
+        let announce = self.announce_due(smoothed.time_us);
+        let shown = params.map(|_| knob as f32);
+        self.encode_selected(&smoothed, skeleton, announce, false, shown);
+        self.smoothed = smoothed;
+        Some(&self.packets)
     }
 
     /// The end of the stream (the file ended, Ctrl-C, the source stopped): datagrams that
@@ -179,7 +220,7 @@ impl FrameEncoder {
         empty.style.clone_from(&self.last_style);
         empty.bodies.clear();
         self.selected.clear();
-        self.encode_selected(&empty, skeleton, false, true);
+        self.encode_selected(&empty, skeleton, false, true, None);
         self.empty = empty;
         (!self.packets.is_empty()).then_some(&self.packets)
     }
@@ -207,6 +248,7 @@ impl FrameEncoder {
         skeleton: &Skeleton,
         announce: bool,
         end: bool,
+        smoothing: Option<f32>,
     ) -> &Packets {
         self.last_time_us = frame.time_us;
         self.last_style.clone_from(&frame.style);
@@ -225,6 +267,7 @@ impl FrameEncoder {
             announce,
             end,
             coordinates: self.coordinates,
+            smoothing,
         };
         self.encoder.encode(&view, &mut self.packets);
         self.packets.finish();

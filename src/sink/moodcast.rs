@@ -8,6 +8,7 @@
 //! |---|---|---|
 //! | `/moodcast/frame` | `i seq, d time_s, i bodies` | frame counter (mod 2³¹), seconds since the session start, bodies that follow |
 //! | `/moodcast/style` | `s emotion, f intensity` | style applied (`neutral` when none) and its intensity α (0..2) |
+//! | `/moodcast/smoothing` | `f knob` | only while the target smooths: the smoothing knob (0..1) the frame's joints were smoothed with (`smoothing=`, `/moodcast/smoothing`) |
 //! | `/moodcast/body/new` | `i id` | a body id not in the previous sent frame; every body sent, again every `announce_s` (default 1 s) |
 //! | `/moodcast/body/lost` | `i id` | a body id of the previous sent frame that is gone; every body sent, when the stream ends (file end, Ctrl-C, the OSC tracker stops) |
 //! | `/moodcast/body` | `i id, i joints` | a body's joints follow |
@@ -37,6 +38,7 @@ pub struct MoodcastEncoder {
     joints: Vec<Message>,
     skeleton_key: SkeletonKey,
     end: Message,
+    smoothing: Message,
 }
 
 fn message(address: &str, args: &[Arg<'_>]) -> Message {
@@ -61,6 +63,7 @@ impl MoodcastEncoder {
             joints: Vec::new(),
             skeleton_key: SkeletonKey::default(),
             end: message("/moodcast/frame/end", &[Arg::Int(0)]),
+            smoothing: message("/moodcast/smoothing", &[Arg::Float(0.0)]),
         }
     }
 
@@ -132,6 +135,10 @@ impl SchemaEncoder for MoodcastEncoder {
         };
         self.style.set_f32(1, intensity);
         out.push(&self.style);
+        if let Some(k) = view.smoothing {
+            self.smoothing.set_f32(0, k);
+            out.push(&self.smoothing);
+        }
 
         // The periodic re-announcement names every body sent (those new included).
         if view.announce {

@@ -149,6 +149,16 @@ function onStatus(s) {
   $("performer-status").textContent = hasPerformer ? s.performer : "";
   $("st-performer").textContent = hasPerformer ? (s.performer || "not calibrated") : "–";
   if (typeof s.mirror === "boolean") $("mirror").checked = s.mirror;
+  $("smoothing").disabled = !hasPerformer;
+  const knob = $("smoothing");
+  if (typeof s.smoothing === "number" && document.activeElement !== knob) {
+    knob.value = String(s.smoothing);
+    $("smoothing-value").textContent = s.smoothing.toFixed(2);
+  }
+  $("smoothing-latency").textContent =
+    typeof s.smoothing_ms === "number" && s.smoothing > 0
+      ? "+" + s.smoothing_ms.toFixed(0) + " ms latency (measured)"
+      : (s.smoothing > 0 ? "latency: measuring…" : "");
 }
 
 async function control(message) {
@@ -176,6 +186,10 @@ $("calibrate").addEventListener("click", () => control({ calibrate: "stand" }));
 $("calibrate-tpose").addEventListener("click", () => control({ calibrate: "tpose" }));
 $("recentre").addEventListener("click", () => control({ recentre: true }));
 $("mirror").addEventListener("change", (e) => control({ mirror: e.target.checked }));
+$("smoothing").addEventListener("input", (e) => {
+  $("smoothing-value").textContent = Number(e.target.value).toFixed(2);
+});
+$("smoothing").addEventListener("change", (e) => control({ smoothing: Number(e.target.value) }));
 
 // Screen coordinates of a world point (metres): front, the camera at the sensor looking
 // at the performer (their left on screen right); side, the performer's right side, facing
