@@ -4,6 +4,7 @@
 //! off, frames pass bit for bit unchanged.
 
 use crate::post::calibration::{Calibrator, PerformerControls};
+use crate::post::fingers::HandReader;
 use crate::post::mirror::MirrorMap;
 use crate::skeleton::{Frame, Skeleton};
 use crate::stage::{ControlCommand, Stage};
@@ -15,6 +16,7 @@ pub struct PerformerStage {
     controls: Arc<PerformerControls>,
     calibrator: Calibrator,
     mirror: MirrorMap,
+    hands: HandReader,
 }
 
 impl PerformerStage {
@@ -24,11 +26,13 @@ impl PerformerStage {
         skeleton: &Skeleton,
         controls: Arc<PerformerControls>,
     ) -> PerformerStage {
+        let delay = inner.latency_frames();
         PerformerStage {
             inner,
             controls,
             calibrator: Calibrator::new(skeleton),
             mirror: MirrorMap::of(skeleton),
+            hands: HandReader::new(skeleton, delay),
         }
     }
 }
@@ -37,7 +41,10 @@ impl Stage for PerformerStage {
     fn process(&mut self, frame: &mut Frame) {
         self.calibrator
             .observe(&self.controls, frame.time_us, &frame.bodies);
+        // Before the style: a style never changes a hand's state.
+        self.hands.read(&frame.bodies);
         self.inner.process(frame);
+        self.hands.publish(&self.controls.hands, frame.time_us);
         self.calibrator
             .apply(&self.controls, frame.time_us, &mut frame.bodies);
         if self.controls.mirrored() {

@@ -185,6 +185,8 @@ pub struct PerformerControls {
     latest: Mutex<Option<(u64, Kept)>>,
     /// The smoothing set live.
     pub smoothing: LiveSmoothing,
+    /// The hands' states of the bodies in view.
+    pub hands: super::fingers::HandBoard,
     /// The targets' own `smoothing=` (the largest), before any live setting.
     configured_smoothing: f64,
 }

@@ -3,6 +3,7 @@
 pub mod bones;
 pub mod calibration;
 pub mod calibration_file;
+pub mod fingers;
 pub mod mirror;
 pub mod one_euro;
 pub mod retarget;

@@ -48,6 +48,7 @@
 use super::osc::{Arg, Message, Packets};
 use super::{Coordinates, FrameView, SchemaEncoder};
 use crate::post::calibration::PerformerControls;
+use crate::post::fingers::{Curls, finger_positions, finger_rotations};
 use crate::post::retarget::{
     BodyRetargeter, RIG_JOINT_COUNT, RestPose, RigJoint, hold_legs, rest_hip_height,
 };
@@ -72,6 +73,9 @@ pub struct VmcOptions {
     pub blendshapes: bool,
     /// `auto` (default), `follow`, `rest` or `omit`: see [`Legs`].
     pub legs: String,
+    /// Also send the 30 finger bones (`LeftThumbProximal` … `RightLittleDistal`), curled
+    /// as each hand's state says ([`crate::post::fingers`]): open, closed, lasso.
+    pub fingers: bool,
     /// Seconds over which the face fades back in when a body is in view again (it is
     /// neutral at once while none is): `moodcast stream` sets the style's `crossfade_s`. Not a key of the
     /// configuration file.
@@ -86,6 +90,7 @@ impl Default for VmcOptions {
             scale: 1.0,
             blendshapes: true,
             legs: "auto".into(),
+            fingers: false,
             face_fade_s: 0.5,
         }
     }
@@ -383,6 +388,9 @@ pub struct VmcEncoder {
     calibration: i32,
     /// The performer's calibrations and recentres, when followed.
     performer: Option<std::sync::Arc<PerformerControls>>,
+    /// The finger bones' messages (empty unless `fingers`) and each hand's curls.
+    fingers: Vec<Message>,
+    curls: [Curls; 2],
 }
 
 /// The VMC Marionette spec's calibration states moodcast reports.
@@ -477,6 +485,15 @@ impl VmcEncoder {
             presence: Presence::new(options.face_fade_s),
             calibration: UNCALIBRATED,
             performer: None,
+            fingers: if options.fingers {
+                crate::post::fingers::bone_names()
+                    .iter()
+                    .map(|name| msg("/VMC/Ext/Bone/Pos", &pose(name)))
+                    .collect()
+            } else {
+                Vec::new()
+            },
+            curls: [Curls::default(); 2],
         }
     }
 
@@ -558,6 +575,38 @@ impl VmcEncoder {
         for (k, msg) in self.bones.iter_mut().enumerate().take(count) {
             set_pose(msg, bones.positions[k] * scale, bones.rotations[k]);
             out.push(msg);
+        }
+        self.encode_fingers(body.id, view.frame.time_us, out);
+    }
+
+    /// The finger bones (with `fingers`), curled toward each hand's state as the tracker
+    /// showed it (the avatar's left hand is the performer's right when mirrored).
+    fn encode_fingers(&mut self, id: u32, time_us: i64, out: &mut Packets) {
+        if self.fingers.is_empty() {
+            return;
+        }
+        let mut states = self
+            .performer
+            .as_ref()
+            .and_then(|p| p.hands.of(id, time_us))
+            .unwrap_or_default();
+        if self.performer.as_ref().is_some_and(|p| p.mirrored()) {
+            states.swap(0, 1);
+        }
+        let scale = self.options.scale;
+        let hands = self
+            .curls
+            .iter_mut()
+            .zip(states)
+            .zip(self.fingers.chunks_mut(15));
+        for (side, ((curls, state), messages)) in hands.enumerate() {
+            curls.follow(state);
+            let rotations = finger_rotations(side, &curls.0);
+            let positions = finger_positions(side);
+            for ((msg, p), q) in messages.iter_mut().zip(positions).zip(rotations) {
+                set_pose(msg, p * scale, q);
+                out.push(msg);
+            }
         }
     }
 }

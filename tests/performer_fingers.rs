@@ -1,0 +1,151 @@
+//! VMC finger bones from HandTip and Thumb (`vmc.fingers = true`) on Ges01, a right-hand
+//! wave whose hand Kinect sees closing and opening: vmcp (PyPI, the Python VMC protocol
+//! library) decodes every one of the 30 finger bones (`LeftThumbProximal` …
+//! `RightLittleDistal`: valid HumanBodyBones names) with unit quaternions, and, read with
+//! python-osc frame by frame, each finger's curl reaches the hand's state within 5 frames
+//! of the state changing in the input (the tip within 4.5 cm of the hand's centre closes
+//! it, beyond 6 cm it opens), and stays there while the state holds.
+
+mod avatars_support;
+mod osc_support;
+
+use avatars_support::{Listener, fixture, require_python_osc, stream, vmc_frames};
+use moodcast::formats::{ReadOptions, read_clip};
+use moodcast::skeleton::{KinectJoint as K, TrackingState};
+use std::time::Duration;
+
+/// The right hand's state in each input frame, by the rule the module documents.
+fn expected_closed(source: &std::path::Path) -> Vec<bool> {
+    let (clip, _) = read_clip(source, &ReadOptions::default()).unwrap();
+    let (hand, tip) = (
+        clip.skeleton.kinect_index(K::HandRight).unwrap(),
+        clip.skeleton.kinect_index(K::HandTipRight).unwrap(),
+    );
+    let mut closed = false;
+    clip.frames
+        .iter()
+        .map(|f| {
+            let b = &f.bodies[0];
+            let (h, t) = (&b.joints[hand], &b.joints[tip]);
+            if h.state == TrackingState::Tracked && t.state == TrackingState::Tracked {
+                let d = (t.position - h.position).length();
+                closed = if closed { d <= 0.06 } else { d < 0.045 };
+            }
+            closed
+        })
+        .collect()
+}
+
+#[test]
+fn vmcp_decodes_thirty_finger_bones_as_unit_quaternions() {
+    let ok = osc_support::have_python_module("vmcp") && osc_support::have_python_module("osc4py3");
+    if osc_support::require("vmcp with osc4py3", ok, "pip install 'vmcp[osc4py3]'").is_none() {
+        return;
+    }
+    let mut peer = osc_support::vmcp_peer();
+    let port = peer.port;
+    let source = fixture("kinect-v2/Ges01_wavehand.csv");
+    stream(&[
+        "--source",
+        source.to_str().unwrap(),
+        "--speed",
+        "4",
+        "--control-port",
+        "0",
+        "--osc",
+        &format!("127.0.0.1:{port},vmc,vmc.fingers=true"),
+    ]);
+    std::thread::sleep(Duration::from_millis(500));
+    let events = osc_support::json_lines(&peer.stop());
+    let fingers: Vec<&serde_json::Value> = events
+        .iter()
+        .filter(|e| e["kind"] == "BoneTransformEvent")
+        .filter(|e| {
+            let b = e["bone"].as_str().unwrap_or("");
+            ["Thumb", "Index", "Middle", "Ring", "Little"]
+                .iter()
+                .any(|f| b.contains(f))
+        })
+        .collect();
+    let names: std::collections::BTreeSet<&str> = fingers
+        .iter()
+        .map(|e| e["bone"].as_str().unwrap())
+        .collect();
+    let worst = fingers
+        .iter()
+        .map(|e| {
+            let q: Vec<f64> = e["q"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect();
+            (q.iter().map(|c| c * c).sum::<f64>().sqrt() - 1.0).abs()
+        })
+        .fold(0.0f64, f64::max);
+    eprintln!(
+        "vmcp: {} finger bone events, {} names ({} … {}), worst |q| - 1 = {worst:.2e}",
+        fingers.len(),
+        names.len(),
+        names.first().unwrap(),
+        names.last().unwrap()
+    );
+    assert_eq!(names.len(), 30, "{names:?}");
+    assert!(names.contains("LeftThumbProximal") && names.contains("RightLittleDistal"));
+    assert!(worst < 1e-3, "{worst}");
+}
+
+#[test]
+fn the_curls_follow_the_hand_within_five_frames() {
+    if require_python_osc().is_none() {
+        return;
+    }
+    let source = fixture("kinect-v2/Ges01_wavehand.csv");
+    let listener = Listener::start(0);
+    stream(&[
+        "--source",
+        source.to_str().unwrap(),
+        "--speed",
+        "0",
+        "--control-port",
+        "0",
+        "--osc",
+        &format!("127.0.0.1:{},vmc,vmc.fingers=true", listener.port),
+    ]);
+    let mut frames =
+        vmc_frames(&listener.collect(Duration::from_millis(1500), Duration::from_secs(60)));
+    frames.pop(); // the end
+    let want = expected_closed(&source);
+    assert_eq!(frames.len(), want.len());
+    // The curl of each right finger: its intermediate segment's bend over the closed one.
+    let curl = |f: &avatars_support::VmcFrame, finger: &str, closed_deg: f64| {
+        let q = f.bone(&format!("Right{finger}Intermediate")).unwrap().1;
+        q.angle_between(glam::DQuat::IDENTITY).to_degrees() / closed_deg
+    };
+    let (mut changes, mut worst_late, mut worst_steady) = (0, 0usize, 0.0f64);
+    for (k, f) in frames.iter().enumerate() {
+        let target = if want[k] { 1.0 } else { 0.0 };
+        let last_change = (0..=k)
+            .rev()
+            .find(|&j| j == 0 || want[j] != want[j - 1])
+            .unwrap();
+        if k > 0 && want[k] != want[k - 1] {
+            changes += 1;
+        }
+        for (finger, closed_deg) in [("Index", 95.0), ("Little", 95.0), ("Thumb", 30.0)] {
+            let off = (curl(f, finger, closed_deg) - target).abs();
+            if k - last_change >= 4 {
+                worst_steady = worst_steady.max(off);
+            } else if off > 0.01 {
+                worst_late = worst_late.max(k - last_change + 1);
+            }
+        }
+    }
+    eprintln!(
+        "right hand: {changes} state changes in the input; the curls are off the state for at most {worst_late} frames after a change (at it from the {}th frame on; within 5), and hold it within {worst_steady:.4} of the curl",
+        worst_late + 1
+    );
+    assert!(changes >= 2, "{changes}");
+    assert!(worst_late <= 5, "{worst_late}");
+    assert!(worst_steady < 0.01, "{worst_steady}");
+}
