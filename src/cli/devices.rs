@@ -134,6 +134,7 @@ pub fn run(args: Args, config: &Config) -> anyhow::Result<()> {
         }
     }
 
+    println!("{}", crate::post::fingers::SOURCES_OF_HAND_STATES);
     if problems.is_empty() {
         println!(
             "ready: `moodcast stream --source kinect` and `moodcast record --source kinect --out session.mcr`"

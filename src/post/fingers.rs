@@ -14,6 +14,9 @@ use crate::skeleton::{Body, KinectJoint, Skeleton, TrackingState};
 use glam::{DQuat, DVec3};
 use std::sync::Mutex;
 
+/// Which sources give hand states, as `moodcast devices` says it.
+pub const SOURCES_OF_HAND_STATES: &str = "hand states (VMC fingers, vmc.fingers = true): read from HandTip and the hand, which Kinect v2 sources give (KinectV2-OSC, Kinect v2 CSV and its .mcr recordings); NiTE2 (--source kinect) and BVH give no hand tips, so their hands stay open; KinectV2-OSC's own hand states are not read yet";
+
 /// A hand closes when its tip comes this near the hand's centre, metres.
 pub const CLOSE_BELOW_M: f64 = 0.045;
 /// A closed hand opens when its tip is this far from the hand's centre, metres.
