@@ -149,3 +149,100 @@ fn the_curls_follow_the_hand_within_five_frames() {
     assert!(worst_late <= 5, "{worst_late}");
     assert!(worst_steady < 0.01, "{worst_steady}");
 }
+
+/// One `/bodies/{id}/hands/{side} s state s High` message.
+fn hand_message(id: u64, side: &str, state: &str) -> Vec<u8> {
+    rosc::encoder::encode(&rosc::OscPacket::Message(rosc::OscMessage {
+        addr: format!("/bodies/{id}/hands/{side}"),
+        args: vec![
+            rosc::OscType::String(state.into()),
+            rosc::OscType::String("High".into()),
+        ],
+    }))
+    .unwrap()
+}
+
+/// KinectV2-OSC's own hand states (the test sends them, with the joints of an open hand):
+/// open, then the left hand lasso and the right closed, then open again; the VMC fingers
+/// follow each, reaching it within 5 frames of starting to move.
+#[test]
+fn kinect_v2_osc_hand_states_curl_the_vmc_fingers() {
+    if require_python_osc().is_none() {
+        return;
+    }
+    let listener = Listener::start(0);
+    let input = avatars_support::free_port();
+    let mut child = avatars_support::spawn_stream(&[
+        "--source",
+        &format!("osc:{input}"),
+        "--osc",
+        &format!("127.0.0.1:{},vmc,vmc.fingers=true", listener.port),
+    ]);
+    std::thread::sleep(Duration::from_millis(500));
+    let (clip, _) = read_clip(
+        &fixture("kinect-v2/Ges01_wavehand.csv"),
+        &ReadOptions::default(),
+    )
+    .unwrap();
+    let joints = clip.frames[0].bodies[0].joints.clone();
+    let sender = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let phase = |k: usize| match k {
+        0..40 => ("Open", "Open"),
+        40..90 => ("Lasso", "Closed"),
+        _ => ("Open", "Open"),
+    };
+    for k in 0..140 {
+        let (left, right) = phase(k);
+        let _ = sender.send_to(
+            &avatars_support::kinect_osc_frame(7, &joints),
+            ("127.0.0.1", input),
+        );
+        let _ = sender.send_to(&hand_message(7, "Left", left), ("127.0.0.1", input));
+        let _ = sender.send_to(&hand_message(7, "Right", right), ("127.0.0.1", input));
+        std::thread::sleep(Duration::from_micros(33_333));
+    }
+    avatars_support::interrupt(&mut child);
+    let frames: Vec<_> =
+        vmc_frames(&listener.collect(Duration::from_millis(1500), Duration::from_secs(60)))
+            .into_iter()
+            .filter(|f| !f.bones.is_empty())
+            .collect();
+    let curl = |f: &avatars_support::VmcFrame, bone: &str| {
+        let q = f.bone(bone).unwrap().1;
+        q.angle_between(glam::DQuat::IDENTITY).to_degrees() / 95.0
+    };
+    let series = |bone: &str| frames.iter().map(|f| curl(f, bone)).collect::<Vec<f64>>();
+    let (right, left_index, left_ring) = (
+        series("RightIndexIntermediate"),
+        series("LeftIndexIntermediate"),
+        series("LeftRingIntermediate"),
+    );
+    // Where the right hand starts closing and opening, and how long each takes.
+    let rise = right
+        .iter()
+        .position(|c| *c > 0.01)
+        .expect("the right hand never closed");
+    let full = rise
+        + right[rise..]
+            .iter()
+            .position(|c| (*c - 1.0).abs() < 0.01)
+            .unwrap();
+    let fall = full + right[full..].iter().position(|c| *c < 0.99).unwrap();
+    let open = fall + right[fall..].iter().position(|c| *c < 0.01).unwrap();
+    eprintln!(
+        "KinectV2-OSC hand states: {} VMC frames; the right hand closes from frame {rise} (sent at 40), fully by {full}, opens from {fall} (sent at 90), fully by {open}; left index {:.2}, left ring {:.2} in the lasso",
+        frames.len(),
+        left_index[full + 5],
+        left_ring[full + 5]
+    );
+    assert!(
+        (30..=50).contains(&rise) && (80..=100).contains(&fall),
+        "{rise} {fall}"
+    );
+    assert!(
+        full - rise < 5 && open - fall < 5,
+        "{rise} {full} {fall} {open}"
+    );
+    assert!(left_index[full + 5] < 0.01 && (left_ring[full + 5] - 1.0).abs() < 0.01);
+    assert!(right[frames.len() - 1] < 0.01);
+}

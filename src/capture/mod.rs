@@ -97,6 +97,10 @@ pub trait Source: Send {
     fn counters(&self) -> Option<Arc<SourceCounters>> {
         None
     }
+
+    /// Where to report the hand states the source gives itself (KinectV2-OSC's); sources
+    /// without any ignore it.
+    fn report_hands_to(&mut self, _hands: Arc<crate::post::fingers::SourceHands>) {}
 }
 
 /// Counters a source keeps of what it received and dropped (the OSC source: see

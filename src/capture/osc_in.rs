@@ -12,7 +12,8 @@
 //!   argument a joint has confidence 1 (OSCeleton only sends joints with confidence ≥ 0.5).
 //! - KinectV2-OSC: `/bodies/{trackingId}/joints/{JointType} f x, f y, f z [, s state]`
 //!   (Kinect v2 camera space, metres; state `Tracked`, `Inferred` or `NotTracked`).
-//!   `/bodies/{id}/hands/...` is accepted and ignored.
+//!   `/bodies/{id}/hands/{Left|Right} s state [s confidence]` goes to
+//!   [`Source::report_hands_to`] (ignored without it).
 //!
 //! Every frame is in the Kinect v2 skeleton. OSCeleton's joints map as NiTE's do
 //! ([`crate::skeleton::NiteJoint::kinect`]); joints a sender did not send are filled in
@@ -195,6 +196,8 @@ pub struct OscSource {
     last_close: Option<Instant>,
     /// When the last frame with bodies was closed.
     last_bodies: Option<Instant>,
+    /// Where KinectV2-OSC's hand states go (`Source::report_hands_to`).
+    hands: Option<Arc<crate::post::fingers::SourceHands>>,
     /// When the next empty frame is due while silent.
     next_idle: Option<Instant>,
     /// [`OscSource::stats`] as published for the pipeline's summary.
@@ -251,6 +254,7 @@ impl OscSource {
             min_frame: Duration::from_secs_f64(0.5 / config.osc_rate_hz.clamp(1.0, 1000.0)),
             last_close: None,
             last_bodies: None,
+            hands: None,
             next_idle: None,
             published: Arc::default(),
         })
@@ -350,7 +354,7 @@ impl OscSource {
         match addr {
             "/joint" => match parse_osceleton_joint(&m.args) {
                 Parsed::Joint { body, joint, value } => self.add_joint(body, joint, value, now),
-                Parsed::Ignored => self.stats.ignored += 1,
+                Parsed::Ignored | Parsed::Hand { .. } => self.stats.ignored += 1,
                 Parsed::Malformed => self.stats.malformed += 1,
             },
             "/new_user" | "/new_skel" | "/lost_user" => match m.args.as_slice() {
@@ -370,6 +374,10 @@ impl OscSource {
             },
             _ if addr.starts_with("/bodies/") => match parse_kinect_v2_osc(addr, &m.args) {
                 Parsed::Joint { body, joint, value } => self.add_joint(body, joint, value, now),
+                Parsed::Hand { body, side, state } => match &self.hands {
+                    Some(h) => h.report(body, side, state),
+                    None => self.stats.ignored += 1,
+                },
                 Parsed::Ignored => self.stats.ignored += 1,
                 Parsed::Malformed => self.stats.malformed += 1,
             },
@@ -607,6 +615,12 @@ enum Parsed {
         joint: KinectJoint,
         value: Joint,
     },
+    /// A KinectV2-OSC hand state (`/bodies/{id}/hands/{Left|Right} s state [s confidence]`).
+    Hand {
+        body: u32,
+        side: usize,
+        state: crate::post::fingers::HandState,
+    },
     Ignored,
     Malformed,
 }
@@ -718,7 +732,7 @@ fn parse_osceleton_joint(args: &[OscType]) -> Parsed {
     }
 }
 
-/// `/bodies/{id}/joints/{name} f f f [s]` (and `/bodies/{id}/hands/...`, ignored).
+/// `/bodies/{id}/joints/{name} f f f [s]` (and `/bodies/{id}/hands/...`).
 fn parse_kinect_v2_osc(addr: &str, args: &[OscType]) -> Parsed {
     let mut parts = addr.split('/').skip(2);
     let (Some(id), Some(kind), Some(name), None) =
@@ -731,7 +745,7 @@ fn parse_kinect_v2_osc(addr: &str, args: &[OscType]) -> Parsed {
     };
     match kind {
         "joints" => {}
-        "hands" => return Parsed::Ignored,
+        "hands" => return parse_kinect_v2_hand(kinect_v2_osc_body_id(id), name, args),
         _ => return Parsed::Malformed,
     }
     let (coords, state) = match args {
@@ -770,6 +784,33 @@ fn parse_kinect_v2_osc(addr: &str, args: &[OscType]) -> Parsed {
     }
 }
 
+/// `/bodies/{id}/hands/{Left|Right} s state [s confidence]`: Open, Closed or Lasso with a
+/// High confidence is a state; Unknown, NotTracked or a Low confidence say nothing.
+fn parse_kinect_v2_hand(body: u32, name: &str, args: &[OscType]) -> Parsed {
+    use crate::post::fingers::HandState;
+    let side = match name {
+        "Left" => 0,
+        "Right" => 1,
+        _ => return Parsed::Malformed,
+    };
+    let (state, confident) = match args {
+        [OscType::String(s)] => (s.as_str(), true),
+        [OscType::String(s), OscType::String(c)] => (s.as_str(), c != "Low"),
+        _ => return Parsed::Malformed,
+    };
+    let state = match state {
+        "Open" => HandState::Open,
+        "Closed" => HandState::Closed,
+        "Lasso" => HandState::Lasso,
+        "Unknown" | "NotTracked" => return Parsed::Ignored,
+        _ => return Parsed::Malformed,
+    };
+    if !confident {
+        return Parsed::Ignored;
+    }
+    Parsed::Hand { body, side, state }
+}
+
 impl Source for OscSource {
     fn skeleton(&self) -> Arc<Skeleton> {
         self.skeleton.clone()
@@ -785,6 +826,10 @@ impl Source for OscSource {
 
     fn counters(&self) -> Option<Arc<super::SourceCounters>> {
         Some(self.published.clone())
+    }
+
+    fn report_hands_to(&mut self, hands: Arc<crate::post::fingers::SourceHands>) {
+        self.hands = Some(hands);
     }
 
     fn next_frame_into(
@@ -1010,7 +1055,15 @@ mod tests {
         );
         assert!((value.position - DVec3::new(0.1, 0.2, 2.5)).length() < 1e-6);
         assert_eq!(
-            parse_kinect_v2_osc("/bodies/1/hands/Left", &[s("Open"), s("High")]),
+            parse_kinect_v2_osc("/bodies/1/hands/Left", &[s("Closed"), s("High")]),
+            Parsed::Hand {
+                body: kinect_v2_osc_body_id(1),
+                side: 0,
+                state: crate::post::fingers::HandState::Closed
+            }
+        );
+        assert_eq!(
+            parse_kinect_v2_osc("/bodies/1/hands/Right", &[s("Open"), s("Low")]),
             Parsed::Ignored
         );
         assert_eq!(

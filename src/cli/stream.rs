@@ -651,10 +651,12 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
         trim_start_s: config.stream.trim_start_s,
         trim_end_s: config.stream.trim_end_s,
     };
-    let source = open_source(&config.stream.source, replay, &read, &config.capture)
+    let mut source = open_source(&config.stream.source, replay, &read, &config.capture)
         .with_context(|| format!("opening the source `{}`", config.stream.source))?;
     let skeleton = source.skeleton();
     let telemetry = Arc::new(Telemetry::new());
+    let performer = performer_controls(&args, &config)?;
+    source.report_hands_to(performer.source_hands.clone());
     let BuiltStage { stage, library } = build_style_stage(
         &config,
         &skeleton,
@@ -662,7 +664,6 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
         &telemetry,
         args.control_port.is_some_and(|p| p != 0) || config.monitor.enabled,
     )?;
-    let performer = performer_controls(&args, &config)?;
     let controls = start_controls(&config, library, &telemetry, &performer);
     let mut monitor = start_monitor(
         &config,

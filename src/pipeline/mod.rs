@@ -254,13 +254,10 @@ pub fn run(
 ) -> Result<Summary, PipelineError> {
     let capacity = options.queue_frames.max(1);
     let skeleton: Arc<Skeleton> = source.skeleton();
-    if options.glitch_filter {
-        stage = Box::new(GlitchFiltered::new(stage, &skeleton, telemetry.clone()));
-    }
+    stage = wrap_stage(stage, &skeleton, &options, &telemetry);
     let performer = options.performer.take();
-    if let Some(p) = &performer {
-        stage = Box::new(PerformerStage::new(stage, &skeleton, p.clone()));
-    }
+    let keep = options.keep_calibration.take();
+    let keep = keep.as_deref();
     let live = source.is_live();
     let source_label = source.describe();
     let nominal_rate_hz = source.nominal_rate_hz();
@@ -354,14 +351,13 @@ pub fn run(
         } else {
             0.0
         };
+        let said = performer.as_deref().map(|p| (p, keep));
         print_status(
             &sinks_done,
             options.status_interval,
             delay_ms,
             &telemetry,
-            performer
-                .as_deref()
-                .zip(Some(options.keep_calibration.as_deref())),
+            said,
         );
         (
             capture
@@ -394,6 +390,23 @@ pub fn run(
         interrupted: stop.load(Relaxed),
         pairs: telemetry.pairs(),
     })
+}
+
+/// The stage as the process thread runs it: behind the glitch filter (if asked), then the
+/// performer's calibrate, recentre, mirror and hands (if asked).
+fn wrap_stage(
+    mut stage: Box<dyn Stage>,
+    skeleton: &Skeleton,
+    options: &PipelineOptions,
+    telemetry: &Arc<Telemetry>,
+) -> Box<dyn Stage> {
+    if options.glitch_filter {
+        stage = Box::new(GlitchFiltered::new(stage, skeleton, telemetry.clone()));
+    }
+    if let Some(p) = &options.performer {
+        stage = Box::new(PerformerStage::new(stage, skeleton, p.clone()));
+    }
+    stage
 }
 
 /// What every pipeline thread reads: the stop flag, the counters, and whether the source

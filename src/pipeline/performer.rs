@@ -1,4 +1,5 @@
-//! The performer's controls on the process thread: after the stage (the style), each
+//! The performer's controls on the process thread: before the stage (the style), each
+//! body's hands are read ([`HandReader`]) and a calibration samples it; after it, the
 //! frame's bodies are calibrated and recentred ([`Calibrator`]) and mirrored
 //! ([`MirrorMap`]) as [`PerformerControls`] asks. Before any request, and with mirroring
 //! off, frames pass bit for bit unchanged.
@@ -42,7 +43,7 @@ impl Stage for PerformerStage {
         self.calibrator
             .observe(&self.controls, frame.time_us, &frame.bodies);
         // Before the style: a style never changes a hand's state.
-        self.hands.read(&frame.bodies);
+        self.hands.read(&frame.bodies, &self.controls.source_hands);
         self.inner.process(frame);
         self.hands.publish(&self.controls.hands, frame.time_us);
         self.calibrator

@@ -187,6 +187,8 @@ pub struct PerformerControls {
     pub smoothing: LiveSmoothing,
     /// The hands' states of the bodies in view.
     pub hands: super::fingers::HandBoard,
+    /// The hand states the source reports itself (KinectV2-OSC's), if it does.
+    pub source_hands: std::sync::Arc<super::fingers::SourceHands>,
     /// The targets' own `smoothing=` (the largest), before any live setting.
     configured_smoothing: f64,
 }

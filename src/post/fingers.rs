@@ -134,6 +134,50 @@ struct HandJoints {
     tip: [Option<usize>; 2],
 }
 
+/// What a source said of a body's hands (left, right), if anything.
+type Reported = [Option<HandState>; 2];
+
+/// Hand states a source reports itself (KinectV2-OSC's `/bodies/{id}/hands/{Left|Right}
+/// s state s confidence`), by body: the capture thread writes them as they come, the
+/// process thread reads them (the lock only copies a record). They take precedence over
+/// what the joints show.
+#[derive(Debug, Default)]
+pub struct SourceHands {
+    states: Mutex<[Option<(u32, Reported)>; BODIES]>,
+}
+
+impl SourceHands {
+    /// Body `id`'s `side` (0 left, 1 right) is in `state` (as the source names it: its
+    /// left is the performer's left).
+    pub fn report(&self, id: u32, side: usize, state: HandState) {
+        let Ok(mut states) = self.states.lock() else {
+            return;
+        };
+        let i = states
+            .iter()
+            .position(|s| s.is_some_and(|(b, _)| b == id))
+            .or_else(|| states.iter().position(Option::is_none))
+            .unwrap_or(0);
+        let mut hands = match states[i] {
+            Some((b, h)) if b == id => h,
+            _ => [None; 2],
+        };
+        if let Some(h) = hands.get_mut(side) {
+            *h = Some(state);
+        }
+        states[i] = Some((id, hands));
+    }
+
+    /// What the source last said of body `id`'s hands.
+    pub fn of(&self, id: u32) -> [Option<HandState>; 2] {
+        self.states
+            .lock()
+            .ok()
+            .and_then(|s| s.iter().flatten().find(|(b, _)| *b == id).map(|(_, h)| *h))
+            .unwrap_or([None; 2])
+    }
+}
+
 /// Frames of hand states the board keeps (the sinks run up to a queue behind the
 /// process thread: 8 frames by default).
 const HISTORY: usize = 64;
@@ -221,8 +265,9 @@ impl HandReader {
         Some((tracked(self.joints.tip[side])? - tracked(self.joints.hand[side])?).length())
     }
 
-    /// Reads every body's hands (call before the stage).
-    pub fn read(&mut self, bodies: &[Body]) {
+    /// Reads every body's hands (call before the stage): what `reported` says (the
+    /// source's own states), else what the joints show.
+    pub fn read(&mut self, bodies: &[Body], reported: &SourceHands) {
         for body in bodies {
             let i = self
                 .last
@@ -234,7 +279,12 @@ impl HandReader {
                 Some((b, h)) if b == body.id => h,
                 _ => [HandState::Open; 2],
             };
+            let said = reported.of(body.id);
             for (side, hand) in hands.iter_mut().enumerate() {
+                if let Some(state) = said[side] {
+                    *hand = state;
+                    continue;
+                }
                 *hand = match (self.reach(body, side), *hand) {
                     (Some(d), HandState::Open) if d < CLOSE_BELOW_M => HandState::Closed,
                     (Some(d), HandState::Closed) if d > OPEN_ABOVE_M => HandState::Open,
@@ -278,7 +328,7 @@ mod tests {
         let mut reader = HandReader::new(&sk, 0);
         let mut seen = Vec::new();
         for reach in [0.08, 0.05, 0.04, 0.05, 0.059, 0.07, 0.08] {
-            reader.read(&[body(reach)]);
+            reader.read(&[body(reach)], &SourceHands::default());
             let t = seen.len() as i64;
             reader.publish(&board, t);
             seen.push(board.of(4, t).unwrap()[1]);
