@@ -15,7 +15,7 @@ use glam::{DQuat, DVec3};
 use std::sync::Mutex;
 
 /// Which sources give hand states, as `moodcast devices` says it.
-pub const SOURCES_OF_HAND_STATES: &str = "hand states (VMC fingers, vmc.fingers = true): read from HandTip and the hand, which Kinect v2 sources give (KinectV2-OSC, Kinect v2 CSV and its .mcr recordings); NiTE2 (--source kinect) and BVH give no hand tips, so their hands stay open; KinectV2-OSC's own hand states are not read yet";
+pub const SOURCES_OF_HAND_STATES: &str = "hand states (VMC fingers, vmc.fingers = true): KinectV2-OSC sends them (/bodies/{id}/hands/...); Kinect v2 CSV and .mcr recordings give HandTip, from which open and closed are read; NiTE2 (--source kinect) and BVH give neither, so their hands stay open";
 
 /// A hand closes when its tip comes this near the hand's centre, metres.
 pub const CLOSE_BELOW_M: f64 = 0.045;
