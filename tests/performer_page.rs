@@ -1,7 +1,8 @@
 //! The performer's controls on the monitor page, in a real browser (headless Chromium over
 //! WebDriver) against `moodcast stream --monitor`: the mirror box mirrors the stream, the
 //! calibrate button makes the page say `calibrating …` and then `calibrated: hips … m`, and
-//! recentre is carried out (the log says so). With `MOODCAST_DOCS_SCREENSHOT=1` it also
+//! recentre is carried out (the log says so), and the smoothing slider shows the latency
+//! it adds. With `MOODCAST_DOCS_SCREENSHOT=1` it also
 //! writes the screenshot of the controls the README shows
 //! (`docs/images/performer-controls.png`). Without Chromium it skips, saying why.
 
@@ -111,6 +112,20 @@ fn the_page_calibrates_recentres_and_mirrors() {
         assert!(Instant::now() < end, "{:?}", stream.stderr());
         std::thread::sleep(Duration::from_millis(50));
     }
+    // Smoothing at 0.5: the page shows the latency it adds, measured.
+    browser.exec(
+        "const k = document.getElementById('smoothing'); k.value = '0.5'; k.dispatchEvent(new Event('change'));",
+        json!([]),
+    );
+    wait(
+        &browser,
+        "return /\\+\\d+ ms latency/.test(document.getElementById('smoothing-latency').textContent);",
+        "smoothing latency",
+    );
+    eprintln!(
+        "smoothing 0.5: the page shows {:?}",
+        browser.text("#smoothing-latency")
+    );
     if std::env::var("MOODCAST_DOCS_SCREENSHOT").is_ok_and(|v| v == "1") {
         let rect = browser.exec(
             "const r = document.getElementById('controls').getBoundingClientRect(); return [r.x, r.y, r.width, r.height, window.devicePixelRatio];",
