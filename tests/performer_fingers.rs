@@ -171,12 +171,15 @@ fn kinect_v2_osc_hand_states_curl_the_vmc_fingers() {
         return;
     }
     let listener = Listener::start(0);
+    let native = Listener::start(0);
     let input = avatars_support::free_port();
     let mut child = avatars_support::spawn_stream(&[
         "--source",
         &format!("osc:{input}"),
         "--osc",
         &format!("127.0.0.1:{},vmc,vmc.fingers=true", listener.port),
+        "--osc",
+        &format!("127.0.0.1:{},moodcast", native.port),
     ]);
     std::thread::sleep(Duration::from_millis(500));
     let (clip, _) = read_clip(
@@ -245,4 +248,28 @@ fn kinect_v2_osc_hand_states_curl_the_vmc_fingers() {
     );
     assert!(left_index[full + 5] < 0.01 && (left_ring[full + 5] - 1.0).abs() < 0.01);
     assert!(right[frames.len() - 1] < 0.01);
+    // The native schema carries the states the source reported.
+    let hands: Vec<(String, String)> = native
+        .collect(Duration::from_millis(1500), Duration::from_secs(60))
+        .iter()
+        .filter(|m| m.addr == "/moodcast/hand")
+        .map(|m| (m.s(1).to_string(), m.s(2).to_string()))
+        .collect();
+    let count = |side: &str, state: &str| {
+        hands
+            .iter()
+            .filter(|(a, b)| a == side && b == state)
+            .count()
+    };
+    eprintln!(
+        "native /moodcast/hand: Right Closed {}, Left Lasso {}, Right Open {}",
+        count("Right", "Closed"),
+        count("Left", "Lasso"),
+        count("Right", "Open")
+    );
+    assert!(
+        count("Right", "Closed") >= 40 && count("Left", "Lasso") >= 40,
+        "{hands:?}"
+    );
+    assert!(count("Right", "Open") >= 60);
 }

@@ -9,6 +9,7 @@
 //! | `/moodcast/frame` | `i seq, d time_s, i bodies` | frame counter (mod 2³¹), seconds since the session start, bodies that follow |
 //! | `/moodcast/style` | `s emotion, f intensity` | style applied (`neutral` when none) and its intensity α (0..2) |
 //! | `/moodcast/smoothing` | `f knob` | only while the target smooths: the smoothing knob (0..1) the frame's joints were smoothed with (`smoothing=`, `/moodcast/smoothing`) |
+//! | `/moodcast/hand` | `i id, s side, s state` | after a body's joints, for each hand whose state the source reports itself (KinectV2-OSC): `Left`/`Right` (the body's, mirrored with it), `Open`, `Closed` or `Lasso` |
 //! | `/moodcast/body/new` | `i id` | a body id not in the previous sent frame; every body sent, again every `announce_s` (default 1 s) |
 //! | `/moodcast/body/lost` | `i id` | a body id of the previous sent frame that is gone; every body sent, when the stream ends (file end, Ctrl-C, the OSC tracker stops) |
 //! | `/moodcast/body` | `i id, i joints` | a body's joints follow |
@@ -39,6 +40,9 @@ pub struct MoodcastEncoder {
     skeleton_key: SkeletonKey,
     end: Message,
     smoothing: Message,
+    /// `/moodcast/hand` for each side and state, and where the states come from.
+    hands: [[Message; 3]; 2],
+    performer: Option<std::sync::Arc<crate::post::calibration::PerformerControls>>,
 }
 
 fn message(address: &str, args: &[Arg<'_>]) -> Message {
@@ -64,6 +68,15 @@ impl MoodcastEncoder {
             skeleton_key: SkeletonKey::default(),
             end: message("/moodcast/frame/end", &[Arg::Int(0)]),
             smoothing: message("/moodcast/smoothing", &[Arg::Float(0.0)]),
+            hands: ["Left", "Right"].map(|side| {
+                ["Open", "Closed", "Lasso"].map(|state| {
+                    message(
+                        "/moodcast/hand",
+                        &[Arg::Int(0), Arg::Str(side), Arg::Str(state)],
+                    )
+                })
+            }),
+            performer: None,
         }
     }
 
@@ -99,6 +112,25 @@ impl MoodcastEncoder {
     }
 }
 
+impl MoodcastEncoder {
+    /// The hand states the source reported for body `id` (sides swapped when mirrored).
+    fn push_hands(&mut self, id: u32, out: &mut Packets) {
+        let Some(p) = &self.performer else {
+            return;
+        };
+        let mut said = p.source_hands.of(id);
+        if p.mirrored() {
+            said.swap(0, 1);
+        }
+        for (side, state) in said.iter().enumerate() {
+            let Some(state) = state else { continue };
+            let msg = &mut self.hands[side][*state as usize];
+            msg.set_i32(0, id as i32);
+            out.push(msg);
+        }
+    }
+}
+
 impl Default for MoodcastEncoder {
     fn default() -> Self {
         Self::new()
@@ -106,6 +138,13 @@ impl Default for MoodcastEncoder {
 }
 
 impl SchemaEncoder for MoodcastEncoder {
+    fn attach_performer(
+        &mut self,
+        controls: std::sync::Arc<crate::post::calibration::PerformerControls>,
+    ) {
+        self.performer = Some(controls);
+    }
+
     fn encode(&mut self, view: &FrameView<'_>, out: &mut Packets) {
         self.prepare(view.skeleton);
         if view.end {
@@ -179,6 +218,7 @@ impl SchemaEncoder for MoodcastEncoder {
                 }
                 out.push(msg);
             }
+            self.push_hands(body.id, out);
         }
         self.end.set_i32(0, seq);
         out.push(&self.end);
