@@ -129,6 +129,15 @@ pub struct StreamArgs {
     /// flipping hands and thumbs) [stream.glitch_filter].
     #[arg(long)]
     pub no_glitch_filter: bool,
+    /// Mirror the performer: left and right swapped and the scene flipped, as a webcam
+    /// preview looks, for every schema (live: key m, /moodcast/mirror i, the page).
+    #[arg(long)]
+    pub mirror: bool,
+    /// Keep each calibration in FILE (JSON, written atomically) and start with the one
+    /// kept there, if any: its floor, standing hip height and recentre apply to every body
+    /// from its first frame.
+    #[arg(long, value_name = "FILE")]
+    pub calibration: Option<PathBuf>,
     /// OSC control port on 127.0.0.1 (/moodcast/emotion, /moodcast/intensity, /moodcast/bypass);
     /// default 9100; 0 = off. Given with --emotion neutral, starts the stage unstyled,
     /// ready to switch [control.port].
@@ -311,10 +320,11 @@ pub fn start_controls(
     config: &Config,
     library: Option<crate::style::stream::library::StyleLibrary>,
     telemetry: &Arc<Telemetry>,
+    performer: &Arc<crate::post::calibration::PerformerControls>,
 ) -> LiveControls {
     use crate::control::{CommandSink, ControlPort, ControlState, Keyboard, channel, key_styles};
     let Some(library) = library else {
-        return pass_through_controls(config, telemetry);
+        return pass_through_controls(config, telemetry, performer);
     };
     let (tx, rx) = channel();
     let sink = CommandSink::new(
@@ -322,7 +332,8 @@ pub fn start_controls(
         Arc::new(ControlState::new(config.style.intensity)),
         telemetry.clone(),
         Some(library.clone()),
-    );
+    )
+    .with_performer(performer.clone());
     let page = crate::monitor::PageControls {
         sink: sink.clone(),
         policy: config.control.style_policy(),
@@ -357,7 +368,11 @@ pub fn start_controls(
 /// The control port of a plain pass-through (neutral without --control-port): it listens
 /// as configured, so that a command is not silently lost; the pass-through stage warns
 /// that it cannot switch and says how to start instead.
-fn pass_through_controls(config: &Config, telemetry: &Arc<Telemetry>) -> LiveControls {
+fn pass_through_controls(
+    config: &Config,
+    telemetry: &Arc<Telemetry>,
+    performer: &Arc<crate::post::calibration::PerformerControls>,
+) -> LiveControls {
     use crate::control::{CommandSink, ControlPort, ControlState, channel};
     let mut controls = LiveControls {
         receiver: None,
@@ -370,7 +385,8 @@ fn pass_through_controls(config: &Config, telemetry: &Arc<Telemetry>) -> LiveCon
     }
     let (tx, rx) = channel();
     let state = Arc::new(ControlState::new(config.style.intensity));
-    let sink = CommandSink::new(tx, state, telemetry.clone(), None);
+    let sink =
+        CommandSink::new(tx, state, telemetry.clone(), None).with_performer(performer.clone());
     if let Ok(p) = ControlPort::start(&config.control, sink, config.control.style_policy()) {
         controls.receiver = Some(rx);
         controls._port = Some(p);
@@ -387,6 +403,7 @@ pub fn start_monitor(
     stage: &dyn Stage,
     telemetry: &Arc<Telemetry>,
     controls: &LiveControls,
+    performer: &Arc<crate::post::calibration::PerformerControls>,
 ) -> anyhow::Result<Option<crate::monitor::Monitor>> {
     use crate::monitor::{Monitor, MonitorSetup, page_styles};
     if !config.monitor.enabled {
@@ -404,6 +421,7 @@ pub fn start_monitor(
         },
         styles: page_styles(),
         controls: controls.page.clone(),
+        performer: Some(performer.clone()),
     };
     let monitor = Monitor::start(&config.monitor, setup)?;
     crate::term::print_line(&format!(
@@ -582,12 +600,45 @@ fn check_outputs(args: &StreamArgs, source: &str) -> anyhow::Result<()> {
 
 /// The configuration's OSC targets, a VMC face fading to neutral over the style's
 /// cross-fade time when its body goes.
-fn build_sinks(config: &Config) -> Result<Vec<Box<dyn sink::Sink>>, sink::SinkError> {
+/// The performer's controls: `--mirror`, and the calibration kept in `--calibration FILE`.
+fn performer_controls(
+    args: &StreamArgs,
+    config: &Config,
+) -> anyhow::Result<Arc<crate::post::calibration::PerformerControls>> {
+    let kept = match &args.calibration {
+        Some(p) => crate::post::calibration_file::load(p)?,
+        None => None,
+    };
+    if let (Some(k), Some(p)) = (&kept, &args.calibration) {
+        tracing::info!(
+            "calibration from {}: floor at {:.3} m, hips {:.3} m above it",
+            p.display(),
+            k.floor_y,
+            k.hip_height_m
+        );
+    }
+    let smoothing = config.sink.iter().map(|s| s.smoothing).fold(0.0, f64::max);
+    Ok(Arc::new(
+        crate::post::calibration::PerformerControls::new(args.mirror)
+            .with_start(kept)
+            .with_smoothing(smoothing),
+    ))
+}
+
+/// The targets, following the performer's calibrations and recentres.
+fn build_sinks(
+    config: &Config,
+    performer: &Arc<crate::post::calibration::PerformerControls>,
+) -> Result<Vec<Box<dyn sink::Sink>>, sink::SinkError> {
     let mut configs = config.sink.clone();
     for s in &mut configs {
         s.vmc.face_fade_s = config.style.crossfade_s;
     }
-    sink::build_all(&configs)
+    let mut sinks = sink::build_all(&configs)?;
+    for s in &mut sinks {
+        s.attach_performer(performer);
+    }
+    Ok(sinks)
 }
 
 pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
@@ -600,10 +651,12 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
         trim_start_s: config.stream.trim_start_s,
         trim_end_s: config.stream.trim_end_s,
     };
-    let source = open_source(&config.stream.source, replay, &read, &config.capture)
+    let mut source = open_source(&config.stream.source, replay, &read, &config.capture)
         .with_context(|| format!("opening the source `{}`", config.stream.source))?;
     let skeleton = source.skeleton();
     let telemetry = Arc::new(Telemetry::new());
+    let performer = performer_controls(&args, &config)?;
+    source.report_hands_to(performer.source_hands.clone());
     let BuiltStage { stage, library } = build_style_stage(
         &config,
         &skeleton,
@@ -611,15 +664,16 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
         &telemetry,
         args.control_port.is_some_and(|p| p != 0) || config.monitor.enabled,
     )?;
-    let controls = start_controls(&config, library, &telemetry);
+    let controls = start_controls(&config, library, &telemetry, &performer);
     let mut monitor = start_monitor(
         &config,
         source.as_ref(),
         stage.as_ref(),
         &telemetry,
         &controls,
+        &performer,
     )?;
-    let sinks = build_sinks(&config)?;
+    let sinks = build_sinks(&config, &performer)?;
     let (mut output, out_status) = match &args.out {
         Some(p) => {
             let (hook, status) = output_writer(
@@ -671,6 +725,8 @@ pub fn run(args: StreamArgs, config: &Config) -> anyhow::Result<()> {
             controls: controls.receiver.clone(),
             tap: monitor.as_mut().and_then(crate::monitor::Monitor::take_tap),
             glitch_filter: config.stream.glitch_filter,
+            performer: Some(performer),
+            keep_calibration: args.calibration.clone(),
         },
         stop,
         telemetry,

@@ -1,8 +1,13 @@
 //! After the spectral stage: bone lengths, filters, positions to rotations.
 
 pub mod bones;
+pub mod calibration;
+pub mod calibration_file;
+pub mod fingers;
+pub mod mirror;
 pub mod one_euro;
 pub mod retarget;
+pub mod smoothing;
 
 use crate::settings::KeyError;
 use serde::{Deserialize, Serialize};

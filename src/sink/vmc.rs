@@ -47,6 +47,8 @@
 
 use super::osc::{Arg, Message, Packets};
 use super::{Coordinates, FrameView, SchemaEncoder};
+use crate::post::calibration::PerformerControls;
+use crate::post::fingers::{Curls, finger_positions, finger_rotations};
 use crate::post::retarget::{
     BodyRetargeter, RIG_JOINT_COUNT, RestPose, RigJoint, hold_legs, rest_hip_height,
 };
@@ -71,6 +73,9 @@ pub struct VmcOptions {
     pub blendshapes: bool,
     /// `auto` (default), `follow`, `rest` or `omit`: see [`Legs`].
     pub legs: String,
+    /// Also send the 30 finger bones (`LeftThumbProximal` … `RightLittleDistal`), curled
+    /// as each hand's state says ([`crate::post::fingers`]): open, closed, lasso.
+    pub fingers: bool,
     /// Seconds over which the face fades back in when a body is in view again (it is
     /// neutral at once while none is): `moodcast stream` sets the style's `crossfade_s`. Not a key of the
     /// configuration file.
@@ -85,6 +90,7 @@ impl Default for VmcOptions {
             scale: 1.0,
             blendshapes: true,
             legs: "auto".into(),
+            fingers: false,
             face_fade_s: 0.5,
         }
     }
@@ -380,6 +386,11 @@ pub struct VmcEncoder {
     /// The calibration state sent (the Marionette spec's: 0 uncalibrated, 2 calibrating,
     /// 3 calibrated).
     calibration: i32,
+    /// The performer's calibrations and recentres, when followed.
+    performer: Option<std::sync::Arc<PerformerControls>>,
+    /// The finger bones' messages (empty unless `fingers`) and each hand's curls.
+    fingers: Vec<Message>,
+    curls: [Curls; 2],
 }
 
 /// The VMC Marionette spec's calibration states moodcast reports.
@@ -473,6 +484,16 @@ impl VmcEncoder {
             face: FaceFade::default(),
             presence: Presence::new(options.face_fade_s),
             calibration: UNCALIBRATED,
+            performer: None,
+            fingers: if options.fingers {
+                crate::post::fingers::bone_names()
+                    .iter()
+                    .map(|name| msg("/VMC/Ext/Bone/Pos", &pose(name)))
+                    .collect()
+            } else {
+                Vec::new()
+            },
+            curls: [Curls::default(); 2],
         }
     }
 
@@ -514,10 +535,24 @@ impl VmcEncoder {
                 pose.root
             }
         };
-        let hips_height = match rest.floor_y {
+        let t = view.frame.time_us;
+        let calibrated = self.performer.as_ref().and_then(|p| p.body(body.id));
+        // After a calibration (a recentre) the world's floor is at 0 (its origin under the
+        // performer): this sink's own fade out as the world's fade in.
+        let (floor_weight, origin_weight) = calibrated.map_or((1.0, 1.0), |c| {
+            (c.own_floor_weight(t), c.own_origin_weight(t))
+        });
+        let origin = if calibrated.is_some() {
+            origin * origin_weight
+        } else {
+            origin
+        };
+        let hips_height = match (rest.floor_y, calibrated) {
             // Legs held (or never seen on the floor): the pelvis at its standing height.
-            Some(floor) if !held => pose.root.y - floor,
-            _ => rest_hip_height(rest),
+            (Some(floor), None) if !held => pose.root.y - floor,
+            (Some(floor), Some(_)) if !held => pose.root.y - floor * floor_weight,
+            (_, None) => rest_hip_height(rest),
+            (_, Some(c)) => c.hip_height(rest_hip_height(rest), t),
         };
         let root = if self.options.root_motion {
             Coordinates::Unity.apply(DVec3::new(
@@ -540,6 +575,38 @@ impl VmcEncoder {
         for (k, msg) in self.bones.iter_mut().enumerate().take(count) {
             set_pose(msg, bones.positions[k] * scale, bones.rotations[k]);
             out.push(msg);
+        }
+        self.encode_fingers(body.id, view.frame.time_us, out);
+    }
+
+    /// The finger bones (with `fingers`), curled toward each hand's state as the tracker
+    /// showed it (the avatar's left hand is the performer's right when mirrored).
+    fn encode_fingers(&mut self, id: u32, time_us: i64, out: &mut Packets) {
+        if self.fingers.is_empty() {
+            return;
+        }
+        let mut states = self
+            .performer
+            .as_ref()
+            .and_then(|p| p.hands.of(id, time_us))
+            .unwrap_or_default();
+        if self.performer.as_ref().is_some_and(|p| p.mirrored()) {
+            states.swap(0, 1);
+        }
+        let scale = self.options.scale;
+        let hands = self
+            .curls
+            .iter_mut()
+            .zip(states)
+            .zip(self.fingers.chunks_mut(15));
+        for (side, ((curls, state), messages)) in hands.enumerate() {
+            curls.follow(state);
+            let rotations = finger_rotations(side, &curls.0);
+            let positions = finger_positions(side);
+            for ((msg, p), q) in messages.iter_mut().zip(positions).zip(rotations) {
+                set_pose(msg, p * scale, q);
+                out.push(msg);
+            }
         }
     }
 }
@@ -571,6 +638,10 @@ impl VmcEncoder {
 impl SchemaEncoder for VmcEncoder {
     fn reports_end(&self) -> bool {
         true
+    }
+
+    fn attach_performer(&mut self, controls: std::sync::Arc<PerformerControls>) {
+        self.performer = Some(controls);
     }
 
     fn encode(&mut self, view: &FrameView<'_>, out: &mut Packets) {

@@ -144,6 +144,21 @@ function onStatus(s) {
     $("intensity-value").textContent = s.intensity.toFixed(2);
   }
   if (typeof s.bypass === "boolean") $("bypass").checked = s.bypass;
+  const hasPerformer = typeof s.performer === "string";
+  for (const id of ["calibrate", "calibrate-tpose", "recentre", "mirror"]) $(id).disabled = !hasPerformer;
+  $("performer-status").textContent = hasPerformer ? s.performer : "";
+  $("st-performer").textContent = hasPerformer ? (s.performer || "not calibrated") : "–";
+  if (typeof s.mirror === "boolean") $("mirror").checked = s.mirror;
+  $("smoothing").disabled = !hasPerformer;
+  const knob = $("smoothing");
+  if (typeof s.smoothing === "number" && document.activeElement !== knob) {
+    knob.value = String(s.smoothing);
+    $("smoothing-value").textContent = s.smoothing.toFixed(2);
+  }
+  $("smoothing-latency").textContent =
+    typeof s.smoothing_ms === "number" && s.smoothing > 0
+      ? "+" + s.smoothing_ms.toFixed(0) + " ms latency (measured)"
+      : (s.smoothing > 0 ? "latency: measuring…" : "");
 }
 
 async function control(message) {
@@ -167,6 +182,14 @@ $("intensity").addEventListener("input", (e) => {
 });
 $("intensity").addEventListener("change", (e) => control({ intensity: Number(e.target.value) }));
 $("bypass").addEventListener("change", (e) => control({ bypass: e.target.checked }));
+$("calibrate").addEventListener("click", () => control({ calibrate: "stand" }));
+$("calibrate-tpose").addEventListener("click", () => control({ calibrate: "tpose" }));
+$("recentre").addEventListener("click", () => control({ recentre: true }));
+$("mirror").addEventListener("change", (e) => control({ mirror: e.target.checked }));
+$("smoothing").addEventListener("input", (e) => {
+  $("smoothing-value").textContent = Number(e.target.value).toFixed(2);
+});
+$("smoothing").addEventListener("change", (e) => control({ smoothing: Number(e.target.value) }));
 
 // Screen coordinates of a world point (metres): front, the camera at the sensor looking
 // at the performer (their left on screen right); side, the performer's right side, facing
