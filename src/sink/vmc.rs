@@ -653,7 +653,15 @@ impl SchemaEncoder for VmcEncoder {
         if let Some(b) = body {
             // Solved first: the calibration state in `OK`, which leads the bundle, is this
             // frame's.
-            self.retarget.update(view.skeleton, &view.frame.bodies[b]);
+            let body = &view.frame.bodies[b];
+            let calibration = self.performer.as_ref().and_then(|p| p.body(body.id));
+            self.retarget.follow_calibration(
+                view.skeleton,
+                body,
+                calibration.as_ref(),
+                view.frame.time_us,
+            );
+            self.retarget.update(view.skeleton, body);
             self.calibration = if self.retarget.is_calibrated() {
                 CALIBRATED
             } else {

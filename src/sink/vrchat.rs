@@ -264,6 +264,13 @@ impl SchemaEncoder for VrchatEncoder {
             return;
         };
         let body = &view.frame.bodies[b];
+        let calibration = self.performer.as_ref().and_then(|p| p.body(body.id));
+        self.retarget.follow_calibration(
+            view.skeleton,
+            body,
+            calibration.as_ref(),
+            view.frame.time_us,
+        );
         let mut pose = *self.retarget.update(view.skeleton, body);
         let (send_legs, held) = match self.legs {
             Legs::Auto => (self.retarget.legs_followed(), false),

@@ -162,8 +162,27 @@ impl GuessLimit {
             };
             let mut twist_done = true;
             pose.global[j.0] = if RIG[j.0].twist.is_none() {
-                let reference = j.reference().map_or(DQuat::IDENTITY, |r| pose.global[r.0]);
-                (DQuat::from_rotation_arc(reference * d0, d) * reference).normalize()
+                // Swung from its reference joint, as solved; but the swing of a segment
+                // folded back toward its reference (a tightly bent elbow) twists it by
+                // far more than either turns, so its twist may change at most
+                // MAX_TRACKED_TWIST_STEP_RAD beyond its reference's own turn a frame.
+                let (reference, reference_turn) =
+                    j.reference().map_or((DQuat::IDENTITY, 0.0), |r| {
+                        (
+                            pose.global[r.0],
+                            last_out[r.0].angle_between(pose.global[r.0]),
+                        )
+                    });
+                let g = (DQuat::from_rotation_arc(reference * d0, d) * reference).normalize();
+                let swung = (DQuat::from_rotation_arc(from * d0, d) * from).normalize();
+                let (_, phi) = swing_twist(g * swung.inverse(), d);
+                let allowed = MAX_TRACKED_TWIST_STEP_RAD + reference_turn;
+                if phi.abs() <= allowed {
+                    g
+                } else {
+                    twist_done = false;
+                    (DQuat::from_axis_angle(d, phi.clamp(-allowed, allowed)) * swung).normalize()
+                }
             } else {
                 // The previous output swung onto `d`: the target differs from it by a
                 // twist about `d` alone, which is limited: to a guess's step, or for a
