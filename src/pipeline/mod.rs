@@ -723,6 +723,18 @@ mod tests {
         )
     }
 
+    /// A replay of `clip(frames)` at `speed` (0: as fast as the pipeline takes it).
+    fn replay(frames: usize, speed: f64) -> ReplaySource {
+        ReplaySource::new(
+            clip(frames),
+            ReplayOptions {
+                speed,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+    }
+
     /// A sink that keeps what it was given (and can be slow).
     struct Collect {
         seen: Arc<Mutex<Vec<(u64, f64)>>>,
@@ -773,14 +785,7 @@ mod tests {
     #[test]
     fn a_stage_with_a_delay_is_flushed_when_the_source_ends() {
         let seen = Arc::new(Mutex::new(Vec::new()));
-        let src = ReplaySource::new(
-            clip(10),
-            ReplayOptions {
-                speed: 0.0,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let src = replay(10, 0.0);
         let summary = run(
             Box::new(src),
             Box::new(Delay {
@@ -820,14 +825,7 @@ mod tests {
 
     fn run_clip(n: usize, speed: f64, delay: Duration, queue: usize) -> (Summary, Vec<(u64, f64)>) {
         let seen = Arc::new(Mutex::new(Vec::new()));
-        let src = ReplaySource::new(
-            clip(n),
-            ReplayOptions {
-                speed,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let src = replay(n, speed);
         let summary = run(
             Box::new(src),
             Box::new(PassThrough),
@@ -929,14 +927,7 @@ mod tests {
             filled: filled_tx,
             recycle: free_tx,
         };
-        let src = ReplaySource::new(
-            clip(40),
-            ReplayOptions {
-                speed: 0.0,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let src = replay(40, 0.0);
         // The observer never gives a pair back: three frames reach it, the rest are counted.
         let summary = run(
             Box::new(src),
@@ -969,14 +960,7 @@ mod tests {
 
     #[test]
     fn writer_errors_end_the_pipeline_with_the_error() {
-        let src = ReplaySource::new(
-            clip(50),
-            ReplayOptions {
-                speed: 0.0,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let src = replay(50, 0.0);
         let mut n = 0;
         let writer: FrameHook = Box::new(move |_f| {
             n += 1;

@@ -655,13 +655,9 @@ impl SchemaEncoder for VmcEncoder {
             // frame's.
             let body = &view.frame.bodies[b];
             let calibration = self.performer.as_ref().and_then(|p| p.body(body.id));
-            self.retarget.follow_calibration(
-                view.skeleton,
-                body,
-                calibration.as_ref(),
-                view.frame.time_us,
-            );
-            self.retarget.update(view.skeleton, body);
+            let t = view.frame.time_us;
+            self.retarget
+                .update_calibrated(view.skeleton, body, calibration.as_ref(), t);
             self.calibration = if self.retarget.is_calibrated() {
                 CALIBRATED
             } else {

@@ -265,13 +265,11 @@ impl SchemaEncoder for VrchatEncoder {
         };
         let body = &view.frame.bodies[b];
         let calibration = self.performer.as_ref().and_then(|p| p.body(body.id));
-        self.retarget.follow_calibration(
-            view.skeleton,
-            body,
-            calibration.as_ref(),
-            view.frame.time_us,
-        );
-        let mut pose = *self.retarget.update(view.skeleton, body);
+        let t = view.frame.time_us;
+        let mut pose =
+            *self
+                .retarget
+                .update_calibrated(view.skeleton, body, calibration.as_ref(), t);
         let (send_legs, held) = match self.legs {
             Legs::Auto => (self.retarget.legs_followed(), false),
             Legs::Follow => (true, false),
@@ -282,7 +280,6 @@ impl SchemaEncoder for VrchatEncoder {
             hold_legs(&mut pose);
         }
         let rest = self.retarget.rest();
-        let t = view.frame.time_us;
         let calibrated = self.performer.as_ref().and_then(|p| p.body(body.id));
         // After a calibration (a recentre) the world's floor is at 0 (its origin under the
         // performer): this sink's own fade out as the world's fade in.

@@ -119,6 +119,19 @@ impl BodyRetargeter {
         }
     }
 
+    /// [`BodyRetargeter::follow_calibration`], then [`BodyRetargeter::update`]: what a
+    /// sink that follows the performer's calibrations calls each frame.
+    pub fn update_calibrated(
+        &mut self,
+        skeleton: &Skeleton,
+        body: &Body,
+        calibration: Option<&BodyCalibration>,
+        t_us: i64,
+    ) -> &RigPose {
+        self.follow_calibration(skeleton, body, calibration, t_us);
+        self.update(skeleton, body)
+    }
+
     /// Solves `body` (of `skeleton`), updating the rest pose while it is being measured.
     pub fn update(&mut self, skeleton: &Skeleton, body: &Body) -> &RigPose {
         if self.body_id != Some(body.id) {
@@ -252,7 +265,10 @@ mod tests {
             // Smoothstep over FADE_S: at most 1.5 × the change × dt / FADE_S a frame.
             let dt_s = (time(f) - time(f - 1)) as f64 * 1e-6;
             let most = 1.5 * total * dt_s / crate::post::calibration::FADE_S;
-            assert!((now - last).abs() <= most + 1e-9, "frame {f}: {now} after {last}");
+            assert!(
+                (now - last).abs() <= most + 1e-9,
+                "frame {f}: {now} after {last}"
+            );
             last = now;
         }
         for (a, b) in follower.rest().lengths.iter().zip(&expected.lengths) {
