@@ -16,10 +16,10 @@ use divan::{Bencher, black_box};
 use moodcast::formats::read_clip;
 use moodcast::pipeline::Stage;
 use moodcast::skeleton::{Clip, Frame};
+use moodcast::style::live::window::AnalysisWindow;
+use moodcast::style::positional::transfer::TransferMode;
 use moodcast::style::stream::testkit::{crowd, fixture_model};
-use moodcast::style::stream::window::AnalysisWindow;
 use moodcast::style::stream::{StreamOptions, StreamStage};
-use moodcast::style::transfer::TransferMode;
 use std::sync::OnceLock;
 
 fn main() {

@@ -10,10 +10,10 @@ use divan::counter::ItemsCount;
 use divan::{Bencher, black_box};
 use moodcast::formats::{ReadOptions, read_clip};
 use moodcast::skeleton::Clip;
+use moodcast::style::analysis::features::compute;
+use moodcast::style::analysis::period::{ClipLength, ExtendOptions, extend, find_period};
 use moodcast::style::evaluate::{EvaluateOptions, evaluate};
-use moodcast::style::features::compute;
 use moodcast::style::learn::PairsFile;
-use moodcast::style::period::{ClipLength, ExtendOptions, extend, find_period};
 use std::path::Path;
 
 fn main() {

@@ -17,8 +17,8 @@ use moodcast::formats::{ReadOptions, read_clip, write_clip};
 use moodcast::skeleton::Clip;
 use moodcast::style::learn::{LearnOptions, PairsFile, learn_pairs_file};
 use moodcast::style::model::StyleModel;
-use moodcast::style::rotations::transfer::{self as v2, V2Options};
-use moodcast::style::transfer::{TransferMode, TransferOptions, stylize_clip};
+use moodcast::style::positional::transfer::{TransferMode, TransferOptions, stylize_clip};
+use moodcast::style::v2::transfer::{self as v2, V2Options};
 use std::path::PathBuf;
 
 fn main() {

@@ -375,7 +375,7 @@ impl Summary {
                 s.push_str(&format!(
                     "; {} bone-frames where the style's turn was slowed to {:.0}°/s (it would have snapped)",
                     t.style_turns_limited,
-                    crate::style::stream::turn_limit::MAX_STYLE_TURN_RAD_S.to_degrees()
+                    crate::style::live::turn_limit::MAX_STYLE_TURN_RAD_S.to_degrees()
                 ));
             }
         }

@@ -171,10 +171,10 @@ pub struct Telemetry {
     /// tracked ([`UNSTYLED_REASON`]) (engine v2; the status line and the monitor page say so while it lasts).
     pub bodies_unstyled_now: AtomicU64,
     /// Joint samples the style stage gave a stand-in made from tracked joints (a pelvis
-    /// from the hips, a wrist from the hand: `style::stream::derive`), summed over bodies
+    /// from the hips, a wrist from the hand: `style::live::derive`), summed over bodies
     /// and frames.
     pub joints_derived: AtomicU64,
-    /// Bone-frames whose style turn was slowed to `style::stream::turn_limit`'s step (the
+    /// Bone-frames whose style turn was slowed to `style::live::turn_limit`'s step (the
     /// style's change of a bone would have jumped), summed over bodies.
     pub style_turns_limited: AtomicU64,
     /// Joint samples the live glitch filter (`skeleton::glitch`) moved back: a bone that

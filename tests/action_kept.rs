@@ -22,7 +22,7 @@ use moodcast::style::action_check::{
 use moodcast::style::action_kept::MAX_P95_M;
 use moodcast::style::learn::{LearnOptions, PairsFile};
 use moodcast::style::model::StyleModel;
-use moodcast::style::transfer::TransferMode;
+use moodcast::style::positional::transfer::TransferMode;
 use std::path::Path;
 use std::process::Command;
 

@@ -113,7 +113,7 @@ fn engine_v2_allocates_nothing_through_pair_changes_and_cross_fades() {
     let (skeleton, input) = switching_frames(1400);
     let options = StreamOptions {
         emotion: "angry".into(),
-        mode: moodcast::style::transfer::TransferMode::V2,
+        mode: moodcast::style::positional::transfer::TransferMode::V2,
         ..StreamOptions::default()
     };
     let telemetry = Arc::new(Telemetry::new());

@@ -4,7 +4,7 @@
 
 use moodcast::formats::{ReadOptions, read_clip};
 use moodcast::skeleton::{BodyFrame, KinectJoint};
-use moodcast::style::period::find_period;
+use moodcast::style::analysis::period::find_period;
 
 fn fixture(name: &str) -> moodcast::skeleton::Clip {
     let path = moodcast::testdata::fixtures()

@@ -8,7 +8,7 @@ use glam::DVec3;
 use moodcast::render::plots::{self, SpectrumPlot};
 use moodcast::render::{RenderError, theme};
 use moodcast::skeleton::{Clip, KinectJoint};
-use moodcast::style::classes::BodyClass;
+use moodcast::style::analysis::classes::BodyClass;
 use moodcast::style::model::{
     Analysis, Axis, ChannelModel, ClassModel, JointModel, Provenance, StyleModel,
 };
@@ -258,7 +258,10 @@ fn features_plot_has_a_chart_per_cue_with_a_bar_per_clip() {
         &path,
     )
     .unwrap();
-    assert_eq!(s.charts.len(), moodcast::style::features::Cue::ALL.len());
+    assert_eq!(
+        s.charts.len(),
+        moodcast::style::analysis::features::Cue::ALL.len()
+    );
     let (w, h, data, ch) = rs::decode_png(&path);
     assert_eq!((w, h), (3 * 400, 40 + 4 * 260));
     for layout in &s.charts {

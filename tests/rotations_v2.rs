@@ -4,8 +4,8 @@
 use moodcast::formats::{ReadOptions, read_clip};
 use moodcast::skeleton::{Clip, JointInfo, KinectJoint, Skeleton, SkeletonKind};
 use moodcast::style::model::StyleModel;
-use moodcast::style::rotations::feet::{Leg, contacts, median_contact_speed};
-use moodcast::style::rotations::transfer::{V2Options, round_trip_error_m, stylize_clip};
+use moodcast::style::v2::feet::{Leg, contacts, median_contact_speed};
+use moodcast::style::v2::transfer::{V2Options, round_trip_error_m, stylize_clip};
 use std::path::{Path, PathBuf};
 
 fn fixtures() -> PathBuf {

@@ -231,7 +231,7 @@ fn nan_and_inferred_joints_are_held_flagged_and_counted() {
     let d = stage.latency_frames();
     let out = run(&mut stage, &clip.frames);
     // Every unreliable joint is held, but those made from tracked ones (a pelvis from
-    // tracked hips: `style::stream::derive`).
+    // tracked hips: `style::live::derive`).
     let derived = telemetry.joints_derived.load(Relaxed);
     assert_eq!(telemetry.joints_held.load(Relaxed) + derived, unreliable);
     assert_eq!(telemetry.bodies_rejected.load(Relaxed), 0);
@@ -273,7 +273,7 @@ fn nan_and_inferred_joints_are_held_flagged_and_counted() {
                 o.position
             );
             if o.state == TrackingState::Tracked && !x.is_reliable() {
-                // Made from tracked joints (`style::stream::derive`): it goes out tracked.
+                // Made from tracked joints (`style::live::derive`): it goes out tracked.
                 assert!(
                     derivable.contains(&j),
                     "frame {i} joint {j}: {x:?} -> {o:?}"

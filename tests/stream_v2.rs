@@ -6,8 +6,8 @@
 use moodcast::formats::read_clip;
 use moodcast::pipeline::Stage;
 use moodcast::skeleton::{Clip, Frame, KinectJoint, TrackingState};
+use moodcast::style::positional::transfer::TransferMode;
 use moodcast::style::stream::{StreamOptions, StreamStage, stream_clip};
-use moodcast::style::transfer::TransferMode;
 use moodcast::telemetry::Telemetry;
 use std::sync::Arc;
 use std::sync::atomic::Ordering::Relaxed;
@@ -276,9 +276,9 @@ fn dropped_frames_and_clock_jumps_keep_engine_v2_whole() {
 /// has the same sign.
 #[test]
 fn live_cues_move_as_the_offline_transfer_moves_them() {
-    use moodcast::style::features::{Features, compare, compute};
+    use moodcast::style::analysis::features::{Features, compare, compute};
     use moodcast::style::model::StyleModel;
-    use moodcast::style::rotations::transfer::{V2Options, stylize_clip};
+    use moodcast::style::v2::transfer::{V2Options, stylize_clip};
     let inputs = [
         "bandai-namco/dataset-1_walk-left_normal_001.bvh",
         "kinect-v2/Ges01_wavehand.csv",
@@ -347,7 +347,7 @@ fn live_cues_move_as_the_offline_transfer_moves_them() {
 /// (median), on the bundled walk and the shared Bandai walks, for angry, happy and sad.
 #[test]
 fn styled_feet_stay_planted_where_the_input_touches_down() {
-    use moodcast::style::rotations::feet::{Leg, contacts};
+    use moodcast::style::v2::feet::{Leg, contacts};
     let mut clips = vec![fixture("bandai-namco/dataset-1_walk-left_normal_001.bvh")];
     if let Some(data) = moodcast::testdata::bandai_dir() {
         let path = data.join("dataset-1_walk-right_normal_001.bvh");

@@ -1,8 +1,8 @@
-//! Body-part classes on real clips, with the default thresholds (`style::classes`).
+//! Body-part classes on real clips, with the default thresholds (`style::analysis::classes`).
 
 use moodcast::formats::{ReadOptions, read_clip};
-use moodcast::style::classes::{BodyClass, ClassThresholds};
-use moodcast::style::tracks::LocalTracks;
+use moodcast::style::analysis::classes::{BodyClass, ClassThresholds};
+use moodcast::style::analysis::tracks::LocalTracks;
 use std::path::Path;
 
 fn classify(path: &Path) -> (BodyClass, f64) {

@@ -389,7 +389,8 @@ fn a_multi_body_recording_styles_every_body() {
     };
     let model = moodcast::style::model::StyleModel::builtin("happy").unwrap();
     let (out, report) =
-        moodcast::style::transfer::stylize_clip(&clip, &model, &Default::default()).unwrap();
+        moodcast::style::positional::transfer::stylize_clip(&clip, &model, &Default::default())
+            .unwrap();
     assert_eq!(report.bodies.len(), 2);
     // Both bodies got the same change (the second is the first moved 1 m sideways).
     for f in &out.frames {

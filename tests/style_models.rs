@@ -2,7 +2,7 @@
 //! by the one documented command.
 
 use moodcast::skeleton::KinectJoint;
-use moodcast::style::classes::BodyClass;
+use moodcast::style::analysis::classes::BodyClass;
 use moodcast::style::model::{Axis, StyleModel};
 use std::path::Path;
 use std::process::Command;

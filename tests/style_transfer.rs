@@ -4,12 +4,12 @@ use glam::DVec3;
 use moodcast::skeleton::{
     Body, Clip, Frame, Joint, JointInfo, KinectJoint, Skeleton, SkeletonKind,
 };
-use moodcast::style::classes::BodyClass;
+use moodcast::style::analysis::classes::BodyClass;
+use moodcast::style::analysis::spectrum::{FftPlan, amplitude_phase};
 use moodcast::style::model::{
     Analysis, Axis, ChannelModel, ClassModel, JointModel, ModelError, Provenance, StyleModel,
 };
-use moodcast::style::spectrum::{FftPlan, amplitude_phase};
-use moodcast::style::transfer::{
+use moodcast::style::positional::transfer::{
     BodyScale, TransferError, TransferMode, TransferOptions, stylize_clip,
 };
 use std::f64::consts::PI;

@@ -18,7 +18,7 @@
 //! ([`crate::skeleton::NiteJoint::kinect`]); joints a sender did not send are filled in
 //! so that every position is finite: SpineBase at the midpoint of the hips, any other
 //! joint at its nearest received ancestor (both `NotTracked`, confidence 0: the live
-//! style stage makes its own stand-ins from tracked joints, `style::stream::derive`).
+//! style stage makes its own stand-ins from tracked joints, `style::live::derive`).
 //! The two protocols have separate body ids: OSCeleton users keep their number
 //! (0..2^31; a negative user is malformed), KinectV2-OSC tracking ids (64-bit) are folded
 //! to 31 bits with the top bit set (2^31..2^32), so `/joint head 1` and `/bodies/1/...`

@@ -6,14 +6,14 @@ use crate::config::Config;
 use crate::style::action_check::{
     ActionCheck, ActionCheckOptions, Run, check_leave_one_action_out, check_recordings, recordings,
 };
-use crate::style::classes::BodyClass;
+use crate::style::analysis::classes::BodyClass;
 use crate::style::evaluate::{EvaluateOptions, evaluate};
 use crate::style::learn::{LearnOptions, PairsFile};
 use crate::style::new_performer::{NewPerformer, NewPerformerOptions, new_performer};
+use crate::style::positional::transfer::{TransferMode, TransferOptions};
 use crate::style::recognition::{Recognition, RecognitionOptions, recognize};
-use crate::style::rotations::transfer::{DEFAULT_PAIRS_K, V2Options};
 use crate::style::stream::StreamOptions;
-use crate::style::transfer::{TransferMode, TransferOptions};
+use crate::style::v2::transfer::{DEFAULT_PAIRS_K, V2Options};
 use anyhow::Context;
 use std::path::{Path, PathBuf};
 

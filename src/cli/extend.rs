@@ -1,10 +1,10 @@
 //! `moodcast extend IN --duration 30s --out OUT`: loops a cyclic action (a walk, a wave)
-//! to any length at whole periods with a cross-faded seam (see `style::period`).
+//! to any length at whole periods with a cross-faded seam (see `style::analysis::period`).
 
 use super::input::ReadArgs;
 use crate::config::Config;
 use crate::formats::{FileKind, write_clip};
-use crate::style::period::{ClipLength, ExtendOptions, PeriodOptions, extend};
+use crate::style::analysis::period::{ClipLength, ExtendOptions, PeriodOptions, extend};
 use std::path::PathBuf;
 
 /// Loop a cyclic action (walk, run) to any length with a cross-faded seam.

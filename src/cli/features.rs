@@ -1,9 +1,11 @@
 //! `moodcast features FILE [--compare OTHER] [--json]`: the kinematic emotion cues of a
 //! clip (walking speed, elbow angles, head and trunk inclination, ...; see
-//! `style::features`), or how they change between two clips.
+//! `style::analysis::features`), or how they change between two clips.
 
 use crate::config::Config;
-use crate::style::features::{Features, compare, comparison_table, compute, compute_body};
+use crate::style::analysis::features::{
+    Features, compare, comparison_table, compute, compute_body,
+};
 use std::path::{Path, PathBuf};
 
 /// Print a clip's kinematic emotion cues (speed, elbow angles, tilt, ...).

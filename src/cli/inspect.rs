@@ -4,13 +4,13 @@ use super::input::ReadArgs;
 use crate::config::Config;
 use crate::formats::read_clip;
 use crate::skeleton::{Clip, TrackingState};
-use crate::style::classes::ClassThresholds;
+use crate::style::analysis::classes::ClassThresholds;
+use crate::style::analysis::period::find_period;
+use crate::style::analysis::tracks::LocalTracks;
 use crate::style::model::StyleModel;
-use crate::style::period::find_period;
-use crate::style::rotations;
-use crate::style::rotations::pairs::Candidate;
-use crate::style::rotations::transfer::{DEFAULT_PAIRS_K, V2Options};
-use crate::style::tracks::LocalTracks;
+use crate::style::v2;
+use crate::style::v2::pairs::Candidate;
+use crate::style::v2::transfer::{DEFAULT_PAIRS_K, V2Options};
 use anyhow::Context;
 use serde::Serialize;
 use std::path::PathBuf;
@@ -102,7 +102,7 @@ pub fn pairs_report(
         pairs_k,
         ..V2Options::default()
     };
-    let (_, bodies, _) = rotations::transfer::stylize_clip(clip, model, &options)?;
+    let (_, bodies, _) = v2::transfer::stylize_clip(clip, model, &options)?;
     let body = bodies
         .into_iter()
         .next()
@@ -208,7 +208,7 @@ pub fn inspect_clip(clip: &Clip, warnings: Vec<String>) -> Inspection {
 
 /// The arm and leg joints of `tracks` that its class leaves out (not tracked enough).
 fn class_left_out(tracks: &LocalTracks) -> Vec<String> {
-    use crate::style::classes::{LOWER_JOINTS, UPPER_JOINTS};
+    use crate::style::analysis::classes::{LOWER_JOINTS, UPPER_JOINTS};
     UPPER_JOINTS
         .iter()
         .chain(LOWER_JOINTS.iter())

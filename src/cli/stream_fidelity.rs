@@ -4,11 +4,11 @@
 use crate::config::Config;
 use crate::formats::read_clip;
 use crate::skeleton::Clip;
+use crate::style::live::window::AnalysisWindow;
 use crate::style::model::StyleModel;
+use crate::style::positional::transfer::{TransferMode, TransferOptions};
 use crate::style::stream::StreamOptions;
 use crate::style::stream::fidelity::{ClassChoice, FidelitySums, measure_clip};
-use crate::style::stream::window::AnalysisWindow;
-use crate::style::transfer::{TransferMode, TransferOptions};
 use anyhow::Context;
 use std::path::{Path, PathBuf};
 
@@ -50,7 +50,7 @@ pub struct Args {
     /// Use this class's pairs (upper-body, lower-body, whole-body) offline and in the
     /// stream, instead of detecting it (offline: on the clip; stream: on each window).
     #[arg(long, value_name = "CLASS")]
-    pub class: Option<crate::style::classes::BodyClass>,
+    pub class: Option<crate::style::analysis::classes::BodyClass>,
     /// The most a bin's amplitude may grow by in the stream (0 = no limit) [default: style.max_gain].
     #[arg(long, value_name = "FACTOR")]
     pub max_gain: Option<f64>,

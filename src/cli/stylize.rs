@@ -1,15 +1,15 @@
 //! `moodcast stylize IN --emotion NAME --out OUT`: the offline transfer of a whole clip
-//! (see `style::transfer`).
+//! (see `style::positional::transfer`).
 
 use super::input::ReadArgs;
 use crate::config::Config;
 use crate::formats::{FileKind, write_clip};
 use crate::skeleton::Clip;
-use crate::style::classes::BodyClass;
+use crate::style::analysis::classes::BodyClass;
 use crate::style::model::StyleModel;
-use crate::style::rotations;
-use crate::style::rotations::transfer::{DEFAULT_PAIRS_K, V2Body, V2Options};
-use crate::style::transfer::{BodyScale, TransferMode, TransferOptions, stylize_clip};
+use crate::style::positional::transfer::{BodyScale, TransferMode, TransferOptions, stylize_clip};
+use crate::style::v2;
+use crate::style::v2::transfer::{DEFAULT_PAIRS_K, V2Body, V2Options};
 use anyhow::Context;
 use std::path::PathBuf;
 
@@ -268,7 +268,7 @@ fn stylize_v2(
         keep_timing: args.keep_timing,
         ..V2Options::default()
     };
-    let (out, bodies, warnings) = rotations::transfer::stylize_clip(clip, model, &options)?;
+    let (out, bodies, warnings) = v2::transfer::stylize_clip(clip, model, &options)?;
     for w in &warnings {
         eprintln!("warning: {w}");
     }

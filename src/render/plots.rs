@@ -7,7 +7,7 @@
 //!   for: it is usually far larger than the motion's harmonics.
 //! - [`plot_style`]: what a style model adds (`delta = R^s − R^r`) for one joint, one
 //!   chart per axis and body-part class, with the neutral amplitude for scale.
-//! - [`plot_features`]: the kinematic cues of `style::features`, one small bar chart per
+//! - [`plot_features`]: the kinematic cues of `style::analysis::features`, one small bar chart per
 //!   cue, clips side by side.
 //!
 //! Amplitudes are shown in centimetres.
@@ -19,11 +19,11 @@ use super::text::{self, LEGIBLE};
 use super::theme::{self, BACKGROUND, MUTED, TEXT};
 use super::{RenderError, write_file};
 use crate::skeleton::{Clip, KinectJoint, Skeleton};
-use crate::style::classes::BodyClass;
-use crate::style::features::{self, Cue};
+use crate::style::analysis::classes::BodyClass;
+use crate::style::analysis::features::{self, Cue};
+use crate::style::analysis::spectrum::{self, FftPlan};
+use crate::style::analysis::tracks::LocalTracks;
 use crate::style::model::{Axis, StyleModel};
-use crate::style::spectrum::{self, FftPlan};
-use crate::style::tracks::LocalTracks;
 use std::io::Write;
 use std::path::Path;
 

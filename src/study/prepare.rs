@@ -7,8 +7,8 @@ use crate::formats::{ReadOptions, read_clip};
 use crate::render::{self, Panel, RenderOptions};
 use crate::skeleton::Clip;
 use crate::style::model::StyleModel;
-use crate::style::rotations::transfer::V2Options;
-use crate::style::transfer::{TransferMode, TransferOptions};
+use crate::style::positional::transfer::{TransferMode, TransferOptions};
+use crate::style::v2::transfer::V2Options;
 use rusqlite::params;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -142,7 +142,7 @@ fn stylize(clip: &Clip, model: &StyleModel, mode: Mode, intensity: f64) -> Resul
             intensity,
             ..TransferOptions::default()
         };
-        crate::style::transfer::stylize_clip(clip, model, &options)
+        crate::style::positional::transfer::stylize_clip(clip, model, &options)
             .map(|(c, _)| c)
             .map_err(|e| e.to_string())
     };
@@ -152,7 +152,7 @@ fn stylize(clip: &Clip, model: &StyleModel, mode: Mode, intensity: f64) -> Resul
                 intensity,
                 ..V2Options::default()
             };
-            crate::style::rotations::transfer::stylize_clip(clip, model, &options)
+            crate::style::v2::transfer::stylize_clip(clip, model, &options)
                 .map(|(c, _, _)| c)
                 .map_err(|e| e.to_string())
         }

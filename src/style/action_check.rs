@@ -1,18 +1,18 @@
 //! The action-keeping check over recordings and styles (issue 20, item 0): every file of a
 //! set (the Kinect recordings) stylized with every style asked for, in each mode, offline
-//! and through the live stage, each moving arm judged by [`super::action_kept`]; and the
+//! and through the live stage, each moving arm judged by [`crate::style::action_kept`]; and the
 //! same on the Bandai clips under leave-one-action-out (each action's neutral clip
 //! stylized by models learned without that action).
 
-use super::action_kept::{ActionKeptError, ActionKeptSummary, ArmCheck, check_clip};
-use super::learn::{ClipAnalyses, LearnError, LearnOptions, PairsFile, model_without};
-use super::model::{ModelError, StyleModel};
-use super::rotations::transfer::V2Options;
-use super::stream::StreamOptions;
-use super::stylize::{StylizeError, stylize_run};
-use super::transfer::{TransferMode, TransferOptions};
 use crate::formats::{FormatError, ReadOptions, read_clip};
 use crate::skeleton::{Clip, JointMapError};
+use crate::style::action_kept::{ActionKeptError, ActionKeptSummary, ArmCheck, check_clip};
+use crate::style::learn::{ClipAnalyses, LearnError, LearnOptions, PairsFile, model_without};
+use crate::style::model::{ModelError, StyleModel};
+use crate::style::positional::transfer::{TransferMode, TransferOptions};
+use crate::style::stream::StreamOptions;
+use crate::style::stylize::{StylizeError, stylize_run};
+use crate::style::v2::transfer::V2Options;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 

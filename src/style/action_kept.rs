@@ -14,7 +14,7 @@
 //! deviation): an arm that hangs still gives a correlation of noise.
 
 use crate::skeleton::{Body, Clip, KinectJoint, Skeleton, TrackingState};
-use crate::style::features::moving_joint;
+use crate::style::analysis::features::moving_joint;
 use glam::DVec3;
 use serde::Serialize;
 

@@ -4,7 +4,7 @@
 //! clip and the neutral clip of the same action): a model is learned from the style's
 //! pairs of every *other* action (the held-out action's pairs are all left out, so the
 //! model has never seen it), the neutral clip is stylized with it in each mode, and the
-//! kinematic cues of [`super::features`] are compared on three clips: the neutral input
+//! kinematic cues of [`crate::style::analysis::features`] are compared on three clips: the neutral input
 //! `in`, the stylized output `out`, and the action's real styled clip `styled`. A cue
 //! moved *toward* the real style when `|out − styled| < |in − styled|`; it is *unchanged*
 //! when the transfer left it where it was (`|out − in|` below a thousandth of the cue's
@@ -17,15 +17,15 @@
 //! 2°/s): then the real style gives no direction to move in, and progress would divide
 //! by almost nothing.
 
-use super::features::{Cue, FeatureError, Features, compute};
-use super::learn::{
-    ClipAnalyses, LearnError, LearnOptions, PairEntry, PairsFile, model_from_pairs,
-};
-use super::rotations::transfer::V2Options;
-use super::stylize::{StylizeError, stylize};
-use super::transfer::{TransferMode, TransferOptions};
 use crate::formats::{FormatError, read_clip};
 use crate::skeleton::{Clip, JointMapError};
+use crate::style::analysis::features::{Cue, FeatureError, Features, compute};
+use crate::style::learn::{
+    ClipAnalyses, LearnError, LearnOptions, PairEntry, PairsFile, model_from_pairs,
+};
+use crate::style::positional::transfer::{TransferMode, TransferOptions};
+use crate::style::stylize::{StylizeError, stylize};
+use crate::style::v2::transfer::V2Options;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -15,18 +15,18 @@
 //! [`model_from_pairs`] let a caller (the leave-one-action-out evaluation) analyse each
 //! pair once and learn from any subset.
 
-use super::classes::{BodyClass, ClassThresholds};
-use super::model::{
+use crate::formats::{FormatError, ReadOptions, read_clip};
+use crate::skeleton::{Clip, JointMap, JointMapError, KINECT_JOINT_COUNT, KinectJoint};
+use crate::style::analysis::classes::{BodyClass, ClassThresholds};
+use crate::style::analysis::spectrum::{SpectrumError, WelchAnalyzer};
+use crate::style::analysis::tracks::{LocalTracks, TrackError};
+use crate::style::model::{
     Analysis, Axis, ChannelModel, ClassModel, JointModel, PairRecord, Provenance, StyleModel,
     body_size_m,
 };
-use super::rotations::analysis::{Deviations, describe};
-use super::rotations::model::{ClipDescriptor, RotationModel};
-use super::rotations::pose::{BodyPose, PoseError};
-use super::spectrum::{SpectrumError, WelchAnalyzer};
-use super::tracks::{LocalTracks, TrackError};
-use crate::formats::{FormatError, ReadOptions, read_clip};
-use crate::skeleton::{Clip, JointMap, JointMapError, KINECT_JOINT_COUNT, KinectJoint};
+use crate::style::v2::analysis::{Deviations, describe};
+use crate::style::v2::model::{ClipDescriptor, RotationModel};
+use crate::style::v2::pose::{BodyPose, PoseError};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -135,7 +135,7 @@ pub struct ClipSpectra {
     pub channels: [Option<ChannelSpectra>; KINECT_JOINT_COUNT],
     /// Class of the clip's motion.
     pub class: BodyClass,
-    /// Lower-body energy fraction (see `style::classes`).
+    /// Lower-body energy fraction (see `style::analysis::classes`).
     pub lower_fraction: f64,
     /// Body size, metres.
     pub body_size_m: f64,

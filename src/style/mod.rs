@@ -2,21 +2,17 @@
 
 pub mod action_check;
 pub mod action_kept;
-pub mod classes;
+pub mod analysis;
 pub mod evaluate;
-pub mod features;
-pub mod follow;
 pub mod learn;
+pub mod live;
 pub mod model;
 pub mod new_performer;
-pub mod period;
+pub mod positional;
 pub mod recognition;
-pub mod rotations;
-pub mod spectrum;
 pub mod stream;
 pub mod stylize;
-pub mod tracks;
-pub mod transfer;
+pub mod v2;
 use crate::settings::KeyError;
 use serde::{Deserialize, Serialize};
 
@@ -37,7 +33,7 @@ pub struct StyleConfig {
     /// Streaming algorithmic latency d, frames (output tap N-1-d).
     pub latency_frames: usize,
     /// Streaming analysis window: `mirror` (the window and its time reverse), `hann`
-    /// (compensated at the tap) or `rectangular` (see `style::stream::window`).
+    /// (compensated at the tap) or `rectangular` (see `style::live::window`).
     pub analysis_window: String,
     /// Streaming: the most a bin's amplitude may grow by, as a factor (0 = no limit).
     pub max_gain: f64,
@@ -62,7 +58,7 @@ impl Default for StyleConfig {
             max_gain: 0.0,
             crossfade_s: 0.5,
             body_timeout_s: 1.0,
-            pairs_k: crate::style::rotations::transfer::DEFAULT_PAIRS_K,
+            pairs_k: crate::style::v2::transfer::DEFAULT_PAIRS_K,
         }
     }
 }
@@ -76,7 +72,10 @@ impl StyleConfig {
                 "a number in 0..=2",
             ));
         }
-        if let Err(e) = self.mode.parse::<transfer::TransferMode>() {
+        if let Err(e) = self
+            .mode
+            .parse::<crate::style::positional::transfer::TransferMode>()
+        {
             return Err(KeyError::new(
                 "style.mode",
                 format!("{:?}", self.mode),
@@ -97,7 +96,7 @@ impl StyleConfig {
                 "frames below the window length (window_s x rate; 0..=600)",
             ));
         }
-        if stream::window::AnalysisWindow::from_name(&self.analysis_window).is_none() {
+        if crate::style::live::window::AnalysisWindow::from_name(&self.analysis_window).is_none() {
             return Err(KeyError::new(
                 "style.analysis_window",
                 format!("{:?}", self.analysis_window),
@@ -125,13 +124,13 @@ impl StyleConfig {
                 "seconds > 0",
             ));
         }
-        if !(1..=crate::style::stream::v2::MAX_PAIRS_K).contains(&self.pairs_k) {
+        if !(1..=crate::style::v2::live::MAX_PAIRS_K).contains(&self.pairs_k) {
             return Err(KeyError::new(
                 "style.pairs_k",
                 self.pairs_k,
                 format!(
                     "a whole number of actions in 1..={}",
-                    crate::style::stream::v2::MAX_PAIRS_K
+                    crate::style::v2::live::MAX_PAIRS_K
                 ),
             ));
         }

@@ -14,13 +14,13 @@
 //!   thesis' additive mode adds to the DC magnitude.
 //!
 //! A class is resampled once onto the bins of the window it is applied to
-//! ([`StyleModel::resample`]): the whole clip offline (`style::transfer::apply_channel`),
+//! ([`StyleModel::resample`]): the whole clip offline (`style::positional::transfer::apply_channel`),
 //! the analysis window once per style while streaming (`style::stream::library`).
 
-use super::classes::BodyClass;
-use super::rotations::model::RotationModel;
-use super::spectrum::{SpectrumError, resample_onto_bins};
 use crate::skeleton::{Body, KINECT_JOINT_COUNT, KinectJoint, Skeleton};
+use crate::style::analysis::classes::BodyClass;
+use crate::style::analysis::spectrum::{SpectrumError, resample_onto_bins};
+use crate::style::v2::model::RotationModel;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -224,7 +224,7 @@ pub struct PairRecord {
     pub neutral: String,
     /// The class the pair was filed under.
     pub class: BodyClass,
-    /// Lower-body energy fraction of the neutral clip (see `style::classes`).
+    /// Lower-body energy fraction of the neutral clip (see `style::analysis::classes`).
     pub lower_fraction: f64,
 }
 

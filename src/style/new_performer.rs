@@ -4,7 +4,7 @@
 //!
 //! - Every style of the pairs file is learned from its dataset-1 pairs without the held-out
 //!   actions (walk-left and walk-right).
-//! - The real change of a style is the [`features`](super::features) cues of its styled
+//! - The real change of a style is the [`features`](crate::style::analysis::features) cues of its styled
 //!   walk-left clip minus those of the neutral walk-left clip, the same for walk-right,
 //!   the two averaged per cue. The neutral label ([`NEUTRAL`]) has change 0: 15 labels
 //!   for the 14 styles of the Bandai Namco pairs.
@@ -18,20 +18,20 @@
 //!   clip lacks, or that do not vary, left out). Rank 1 = recognised; chance is 1 in the
 //!   number of labels. The [`NO_CHANGE`] row ranks the zero change (the input itself).
 //!
-//! The result has the shape of a [`Recognition`](super::recognition::Recognition)
+//! The result has the shape of a [`Recognition`](crate::style::recognition::Recognition)
 //! (`styles`, `labels`, `rows`, `cases`, `confusion[mode][style][label]`), so
 //! `moodcast plot confusion` draws its matrices too.
 
-use super::features::{Cue, FeatureError, Features, compute};
-use super::learn::{ClipAnalyses, LearnError, LearnOptions, PairsFile, model_without};
-use super::model::StyleModel;
-use super::recognition::{NEUTRAL, NO_CHANGE, rank_of, usable_cues};
-use super::rotations::transfer::V2Options;
-use super::stream::StreamOptions;
-use super::stylize::{StylizeError, stylize_run};
-use super::transfer::{TransferMode, TransferOptions};
 use crate::formats::{FormatError, ReadOptions, read_clip};
 use crate::skeleton::{Clip, JointMapError};
+use crate::style::analysis::features::{Cue, FeatureError, Features, compute};
+use crate::style::learn::{ClipAnalyses, LearnError, LearnOptions, PairsFile, model_without};
+use crate::style::model::StyleModel;
+use crate::style::positional::transfer::{TransferMode, TransferOptions};
+use crate::style::recognition::{NEUTRAL, NO_CHANGE, rank_of, usable_cues};
+use crate::style::stream::StreamOptions;
+use crate::style::stylize::{StylizeError, stylize_run};
+use crate::style::v2::transfer::V2Options;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -155,7 +155,7 @@ pub struct NewPerformerCase {
 
 /// Accuracy and mean rank of one mode over a set of styles (here also one style's own
 /// row), as leave-one-action-out reports them.
-pub type NewPerformerRow = super::recognition::RecognitionRow;
+pub type NewPerformerRow = crate::style::recognition::RecognitionRow;
 
 /// The whole run, in the shape of a `Recognition`.
 #[derive(Debug, Clone, PartialEq, Serialize)]

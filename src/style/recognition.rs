@@ -4,20 +4,20 @@
 //! For every action that has a pair for every style evaluated, and every such style: a
 //! model of the style is learned from the pairs of every *other* action, the action's
 //! neutral clip is stylized with it, and the action's real clips (one per style, and the
-//! neutral one) are ranked by the distance of their [`features`](super::features) cues to
+//! neutral one) are ranked by the distance of their [`features`](crate::style::analysis::features) cues to
 //! the output's: `sqrt(Σ_c ((out_c − clip_c) / sd_c)²)`, `sd_c` the standard deviation
 //! of cue `c` over those real clips (cues some clip lacks, or that do not vary, are left
 //! out). Rank 1 means the output is nearest to the real clip of its own style
 //! (recognised); chance is 1 in the number of real clips. The same is reported for the
 //! neutral input itself (no change), the baseline every mode should beat.
 
-use super::features::{Cue, FeatureError, Features, compute};
-use super::learn::{ClipAnalyses, LearnError, LearnOptions, PairsFile, model_without};
-use super::rotations::transfer::V2Options;
-use super::stylize::{StylizeError, stylize};
-use super::transfer::{TransferMode, TransferOptions};
 use crate::formats::{FormatError, read_clip};
 use crate::skeleton::JointMapError;
+use crate::style::analysis::features::{Cue, FeatureError, Features, compute};
+use crate::style::learn::{ClipAnalyses, LearnError, LearnOptions, PairsFile, model_without};
+use crate::style::positional::transfer::{TransferMode, TransferOptions};
+use crate::style::stylize::{StylizeError, stylize};
+use crate::style::v2::transfer::V2Options;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -1,13 +1,15 @@
-//! One entry point for every transfer mode: engine v2 (`style::rotations`) or the
-//! positional transfer (`style::transfer`), for the commands and evaluations that run
+//! One entry point for every transfer mode: engine v2 (`style::v2`) or the
+//! positional transfer (`style::positional::transfer`), for the commands and evaluations that run
 //! several modes on the same clip.
 
-use super::model::StyleModel;
-use super::rotations::pose::PoseError;
-use super::rotations::transfer::{self as v2, V2Error, V2Options};
-use super::stream::{StreamError, StreamOptions, stream_clip_with_model};
-use super::transfer::{TransferError, TransferMode, TransferOptions, stylize_clip};
 use crate::skeleton::Clip;
+use crate::style::model::StyleModel;
+use crate::style::positional::transfer::{
+    TransferError, TransferMode, TransferOptions, stylize_clip,
+};
+use crate::style::stream::{StreamError, StreamOptions, stream_clip_with_model};
+use crate::style::v2::pose::PoseError;
+use crate::style::v2::transfer::{self as v2, V2Error, V2Options};
 
 /// Why a clip could not be stylized, in either engine.
 #[derive(Debug, thiserror::Error)]

@@ -6,9 +6,9 @@
 //! `α·s·δ` with `s = size / size_M` for every style `M` at once; the `thesis` mode is
 //! unscaled (`Σ a_M·δ_M`). The ratio mode's gain is `exp(Σ_M a_M·ln ratio_M)`.
 
-use super::library::LibrarySpec;
-use super::mix::{Term, strongest};
-use crate::style::transfer::TransferMode;
+use crate::style::positional::transfer::TransferMode;
+use crate::style::stream::library::LibrarySpec;
+use crate::style::stream::mix::{Term, strongest};
 
 /// Per class: the mixture's tables.
 #[derive(Debug, Clone)]

@@ -1,7 +1,7 @@
 //! How close the streaming stage comes to the offline transfer of the same clip
 //! (`moodcast stream-fidelity`).
 //!
-//! For a clip `x`, its offline transfer `y_off` (`style::transfer::stylize_clip`, the
+//! For a clip `x`, its offline transfer `y_off` (`style::positional::transfer::stylize_clip`, the
 //! whole clip as one window) and the streaming output `y_d` with delay `d` (each output
 //! frame holds the motion of `d` samples earlier; it is aligned back by time), over the
 //! frames whose window is full and which every measured delay reaches (sample times
@@ -20,11 +20,13 @@
 //!
 //! Sums are pooled over bodies and clips, so a table row is one figure for a whole set.
 
-use super::{StreamError, StreamOptions, stream_clip};
 use crate::skeleton::Clip;
 use crate::style::model::StyleModel;
-use crate::style::rotations::transfer::{V2Error, V2Options, stylize_clip as stylize_v2};
-use crate::style::transfer::{TransferError, TransferMode, TransferOptions, stylize_clip};
+use crate::style::positional::transfer::{
+    TransferError, TransferMode, TransferOptions, stylize_clip,
+};
+use crate::style::stream::{StreamError, StreamOptions, stream_clip};
+use crate::style::v2::transfer::{V2Error, V2Options, stylize_clip as stylize_v2};
 use glam::DVec3;
 
 /// Why a clip cannot be measured.

@@ -7,11 +7,11 @@
 //! resampling happen there, off the process thread) before it passes the name on, and
 //! the stage then only looks the name up.
 
-use super::v2::prepared::LiveStyle;
 use crate::skeleton::KinectJoint;
-use crate::style::classes::BodyClass;
+use crate::style::analysis::classes::BodyClass;
 use crate::style::model::{Axis, ModelError, StyleModel};
-use crate::style::transfer::{DEFAULT_RATIO_EPSILON_M, style_ratio};
+use crate::style::positional::transfer::{DEFAULT_RATIO_EPSILON_M, style_ratio};
+use crate::style::v2::live::prepared::LiveStyle;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 

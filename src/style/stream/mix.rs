@@ -10,7 +10,7 @@
 //! `dt/crossfade_s` of the difference between the two styles' effects per frame: no
 //! jump. At most [`MAX_TERMS`] styles are mixed; beyond that the weakest is dropped.
 
-use super::library::PreparedStyle;
+use crate::style::stream::library::PreparedStyle;
 use std::sync::Arc;
 
 /// The most styles mixed at once during cross-fades.
@@ -220,7 +220,7 @@ fn sanitize_alpha(alpha: f64) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::style::classes::BodyClass;
+    use crate::style::analysis::classes::BodyClass;
     use crate::style::stream::library::ClassTable;
 
     fn style(name: &str) -> Arc<PreparedStyle> {

@@ -2,16 +2,15 @@
 //! channels, the 10 s mean postures, heading, bone medians, feet and the tables of
 //! the styles in effect. Made once per slot; nothing here allocates per frame.
 
-use super::math::BoneMedian;
-use super::{
-    BONE_JUMP, BONE_JUMP_FRAMES, BONE_JUMP_MIN_SAMPLES, MAX_PAIRS_K, REREFERENCE_RAD, V2Layout,
-};
 use crate::skeleton::Joint;
-use crate::style::rotations::pose::{heading_of, log, orientations_into, pelvis_of};
-use crate::style::stream::body::{Ring, push_sample};
+use crate::style::live::predict::{LagSums, Ring, SharedPredictor, push_sample};
 use crate::style::stream::library::PreparedStyle;
 use crate::style::stream::mix::MAX_TERMS;
-use crate::style::stream::predict::{LagSums, SharedPredictor};
+use crate::style::v2::live::math::BoneMedian;
+use crate::style::v2::live::{
+    BONE_JUMP, BONE_JUMP_FRAMES, BONE_JUMP_MIN_SAMPLES, MAX_PAIRS_K, REREFERENCE_RAD, V2Layout,
+};
+use crate::style::v2::pose::{heading_of, log, orientations_into, pelvis_of};
 use glam::{DQuat, DVec3};
 use ringbuf::traits::{Consumer, RingBuffer};
 use std::sync::Arc;
@@ -134,7 +133,7 @@ pub struct V2Track {
     /// and warm-starting the next.
     pub(super) mean: Vec<DQuat>,
     /// Per segment: the mean local rotation of every sample over the last
-    /// [`super::DESCRIPTOR_MEMORY_S`] (equally weighted while the body is younger): the
+    /// [`crate::style::v2::live::DESCRIPTOR_MEMORY_S`] (equally weighted while the body is younger): the
     /// posture the deltas turn, as the offline transfer turns the whole clip's mean.
     pub(super) long_mean: Vec<DQuat>,
     long_count: usize,
@@ -150,6 +149,8 @@ pub struct V2Track {
     pub(super) since_fit: usize,
     /// Per segment: the reliability weight (0 = pass-through, 1 = styled).
     pub(super) seg_weight: Vec<f64>,
+    /// The output's positions while its arms are kept (`BodyEngine::output`), metres.
+    pub(super) arm_positions: Vec<DVec3>,
     /// The whole body's weight (0 while its hips are unreliable).
     pub(super) body_weight: f64,
     /// Per joint: the running median of its distance to its carrier.
@@ -179,7 +180,7 @@ pub struct V2Track {
     pub(super) eff_height_m: f64,
     pub(super) eff_any: bool,
     pub(super) eff_dirty: bool,
-    /// Per channel the tap kernel of its gains (`n` values, [`crate::style::stream::tap_kernel`]),
+    /// Per channel the tap kernel of its gains (`n` values, [`crate::style::live::tap_kernel`]),
     /// remade when the gains change or the tap moves.
     pub(super) kernels: Vec<f32>,
     pub(super) kernel_dirty: bool,
@@ -250,6 +251,7 @@ impl V2Track {
             predictor: SharedPredictor::new(n / 2),
             since_fit: usize::MAX,
             seg_weight: vec![1.0; segs],
+            arm_positions: vec![DVec3::ZERO; joints],
             body_weight: 1.0,
             bones: vec![BoneMedian::default(); joints],
             jump_run: 0,

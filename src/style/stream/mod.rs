@@ -7,7 +7,7 @@
 //! and axis of the body-local frame (and the pelvis height; the horizontal root trajectory
 //! and heading pass through), a ring buffer keeps the last `n = window_s · rate` samples.
 //! Every frame, for every channel the style changes: the window is analysed
-//! ([`window::WindowPlan::analyse`]), every bin's amplitude is changed by the style
+//! ([`crate::style::live::window::WindowPlan::analyse`]), every bin's amplitude is changed by the style
 //! mixture resampled once onto the window's bins (`R' = max(0, R + α·s·(R^s − R^r))` in
 //! the default mode, the input phase kept), and the inverse transform is read at the
 //! output tap, the sample `d` before the newest. Joints the style has no data for follow
@@ -59,8 +59,8 @@
 //! sample; its style fades in from pass-through (raised cosine) while the window fills.
 //! A body unseen for longer than `body_timeout_s` releases its slot; one that comes back
 //! sooner keeps its state and its gap is interpolated. Each body's class (upper-, lower-
-//! or whole-body, `style::classes`) is detected every `n/4` samples from a running mean
-//! of its windows' motion energies (about the last [`body::CLASS_MEMORY_S`] seconds, so
+//! or whole-body, `style::analysis::classes`) is detected every `n/4` samples from a running mean
+//! of its windows' motion energies (about the last [`crate::style::live::body::CLASS_MEMORY_S`] seconds, so
 //! that it reflects the action, as the offline transfer's detection on the whole clip
 //! does), and a change, seen twice in a row, cross-fades to that class's pairs.
 //!
@@ -83,19 +83,12 @@
 //! FFT plans and buffers, tables and output bodies are made when the stage is built
 //! (`tests/alloc_stream.rs` counts).
 
-pub mod body;
-pub mod derive;
 pub mod effects;
 pub mod fidelity;
 pub mod library;
 pub mod mix;
-pub mod predict;
-pub mod tap_kernel;
 #[doc(hidden)]
 pub mod testkit;
-pub mod turn_limit;
-pub mod v2;
-pub mod window;
 
 use crate::post::FilterConfig;
 use crate::post::bones::BoneRestorer;
@@ -103,23 +96,23 @@ use crate::post::one_euro::OneEuroParams;
 use crate::skeleton::{Body, Clip, Frame, Skeleton};
 use crate::stage::{ControlCommand, Stage};
 use crate::style::StyleConfig;
-use crate::style::classes::{BodyClass, ClassThresholds};
-use crate::style::follow::{Follow, follow_plan};
+use crate::style::analysis::classes::{BodyClass, ClassThresholds};
+use crate::style::analysis::follow::{Follow, follow_plan};
+use crate::style::analysis::spectrum::SpectrumError;
+use crate::style::live::body::{BodySlot, Layout, OutputContext};
+use crate::style::live::tap_kernel::KernelTools;
+use crate::style::live::window::{AnalysisWindow, WindowPlan, WindowScratch};
 use crate::style::model::ModelError;
-use crate::style::spectrum::SpectrumError;
-use crate::style::transfer::TransferMode;
+use crate::style::positional::transfer::TransferMode;
+use crate::style::stream::effects::Effects;
+use crate::style::stream::library::{LibrarySpec, PreparedStyle, StyleLibrary};
+use crate::style::stream::mix::StyleMix;
+use crate::style::v2::live::V2Layout;
+use crate::style::v2::live::choice::ChoiceTools;
+use crate::style::v2::live::track::V2Track;
 use crate::telemetry::Telemetry;
-use body::{BodySlot, Layout, OutputContext};
-use effects::Effects;
-use library::{LibrarySpec, PreparedStyle, StyleLibrary};
-use mix::StyleMix;
 use std::sync::Arc;
 use std::sync::atomic::Ordering::Relaxed;
-use tap_kernel::KernelTools;
-use v2::V2Layout;
-use v2::choice::ChoiceTools;
-use v2::track::V2Track;
-use window::{AnalysisWindow, WindowPlan, WindowScratch};
 
 /// Bodies tracked at once (the Kinect v2 tracks six).
 pub const MAX_BODIES: usize = 6;
@@ -166,7 +159,7 @@ impl Default for StreamOptions {
 // The built-in defaults always parse; this keeps `Default` free of panics all the same.
 fn unreachable_defaults() -> StreamOptions {
     StreamOptions {
-        emotion: library::NEUTRAL.into(),
+        emotion: crate::style::stream::library::NEUTRAL.into(),
         intensity: 1.0,
         mode: TransferMode::V2,
         window_s: 2.0,
@@ -178,7 +171,7 @@ fn unreachable_defaults() -> StreamOptions {
         thresholds: ClassThresholds::default(),
         class: None,
         max_gain: 0.0,
-        pairs_k: crate::style::rotations::transfer::DEFAULT_PAIRS_K,
+        pairs_k: crate::style::v2::transfer::DEFAULT_PAIRS_K,
     }
 }
 
@@ -247,18 +240,18 @@ pub enum StreamError {
     Spectrum(#[from] SpectrumError),
     /// The skeleton has no rotation representation for engine v2.
     #[error("{0} (or stream with --mode positions)")]
-    Pose(#[from] crate::style::rotations::pose::PoseError),
+    Pose(#[from] crate::style::v2::pose::PoseError),
 }
 
 /// The streaming spectral stage (see the module docs).
 pub struct StreamStage {
-    layout: Layout,
+    layout: Layout<V2Track>,
     plan: WindowPlan,
     library: StyleLibrary,
     mix: StyleMix,
     effects: Effects,
     follow: Option<Vec<Follow>>,
-    slots: Vec<BodySlot>,
+    slots: Vec<BodySlot<V2Track>>,
     scratch: WindowScratch,
     restorer: BoneRestorer,
     options: StreamOptions,
@@ -342,7 +335,7 @@ impl StreamStage {
             });
         }
         let plan = WindowPlan::new(options.analysis_window, n, d)?;
-        let mut layout = Layout::new(skeleton.clone(), n, d, rate_hz, plan.bins());
+        let mut layout: Layout<V2Track> = Layout::new(skeleton.clone(), n, d, rate_hz, plan.bins());
         let mut choice = None;
         let mut kernel_tools = None;
         if options.mode == TransferMode::V2 {
@@ -360,14 +353,14 @@ impl StreamStage {
             layout.kinect_channel.fill(None);
             choice = Some(ChoiceTools::new(n, v2.cadence_samples)?);
             kernel_tools = KernelTools::new(&plan);
-            layout.v2 = Some(Arc::new(v2));
+            layout.engine = Some(Arc::new(v2));
         }
         let library = StyleLibrary::new(LibrarySpec {
             channels: layout.channels.iter().map(|c| (c.kinect, c.axis)).collect(),
             fft_len: plan.fft_len(),
             rate_hz,
             v2_segments: layout
-                .v2
+                .engine
                 .as_ref()
                 .map(|v| v.styled_kinect.clone())
                 .unwrap_or_default(),
@@ -459,7 +452,7 @@ impl StreamStage {
     /// change of the chosen actions is reported to the telemetry. Returns the bodies
     /// passed through because their hips are not tracked.
     fn update_v2(&mut self, dt_s: f64) -> u64 {
-        let (Some(lay), Some(tools)) = (self.layout.v2.as_deref(), self.choice.as_mut()) else {
+        let (Some(lay), Some(tools)) = (self.layout.engine.as_deref(), self.choice.as_mut()) else {
             return 0;
         };
         let terms = self.mix.terms();
@@ -475,7 +468,7 @@ impl StreamStage {
                 continue;
             }
             let size = s.size_m();
-            let Some(t) = s.v2.as_mut() else { continue };
+            let Some(t) = s.engine.as_mut() else { continue };
             t.sync_terms(terms);
             t.advance(dt_s, self.options.crossfade_s);
             if !chose || t.needs_first_choice() {
@@ -510,7 +503,7 @@ impl StreamStage {
         use std::fmt::Write;
         label.clear();
         for s in self.slots.iter().filter(|s| s.active) {
-            let Some(v2) = &s.v2 else { continue };
+            let Some(v2) = &s.engine else { continue };
             let mut names = v2.chosen_names().peekable();
             if names.peek().is_none() {
                 continue;
@@ -616,7 +609,7 @@ impl Stage for StreamStage {
                 }
                 Err(_) => rejected += 1,
             }
-            restarted += std::mem::take(&mut s.v2_restarted);
+            restarted += std::mem::take(&mut s.engine_restarted);
         }
         let timeout_us = self.options.body_timeout_s * 1e6;
         let mut released = 0u64;
@@ -775,7 +768,7 @@ pub fn stream_clip_with_model(
     model: &crate::style::model::StyleModel,
 ) -> Result<Clip, StreamError> {
     let neutral = StreamOptions {
-        emotion: library::NEUTRAL.into(),
+        emotion: crate::style::stream::library::NEUTRAL.into(),
         ..options.clone()
     };
     let mut stage = StreamStage::new(clip.skeleton.clone(), clip.effective_rate_hz(), &neutral)?;
@@ -797,7 +790,7 @@ pub(crate) mod tests {
     use crate::style::model::{
         Analysis, ChannelModel, ClassModel, JointModel, Provenance, StyleModel,
     };
-    use crate::style::transfer::{BodyScale, TransferOptions, stylize_clip};
+    use crate::style::positional::transfer::{BodyScale, TransferOptions, stylize_clip};
     use glam::DVec3;
 
     /// A style with data for every Kinect joint but the hand tips and thumbs (as the

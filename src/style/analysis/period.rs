@@ -48,9 +48,9 @@
 //! body's own heading), so a walk keeps walking and a turn keeps turning. Bone lengths are
 //! then restored to the input's ([`crate::post::bones`]).
 
-use super::tracks::{LocalTracks, TrackError};
 use crate::post::bones::{BoneError, BoneRestorer};
 use crate::skeleton::{Body, BodyFrame, Clip, Frame, Joint, KinectJoint, Skeleton};
+use crate::style::analysis::tracks::{LocalTracks, TrackError};
 use glam::{DQuat, DVec3};
 use realfft::RealFftPlanner;
 use realfft::num_complex::Complex;

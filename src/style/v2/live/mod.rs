@@ -1,15 +1,15 @@
 //! Engine v2 live (DESIGN.md "Engine v2", Streaming): the streaming stage's transfer in
 //! joint rotations, per body and frame, allocation-free.
 //!
-//! Per body ([`track::V2Track`], one per slot of the stage):
+//! Per body ([`crate::style::v2::live::track::V2Track`], one per slot of the stage):
 //! 1. Every grid sample the body's joints (unreliable ones held by the slot, as in the
 //!    positional stage) become segment orientations by the retargeting rig of
-//!    [`crate::style::rotations::pose`] (swing from a fixed T-pose rest direction, frames
+//!    [`crate::style::v2::pose`] (swing from a fixed T-pose rest direction, frames
 //!    built where a side reference exists). The heading (yaw of the hip line) is removed
 //!    from the pelvis with a causal moving average over [`HEADING_SMOOTHING_S`].
 //! 2. Each segment's local rotations of the last `n` samples are kept in a ring (their
 //!    chordal mean, the rotation nearest to the sum of their matrices,
-//!    [`math::nearest_rotation`], is made at each choice, for the descriptor's posture).
+//!    [`crate::style::v2::live::math::nearest_rotation`], is made at each choice, for the descriptor's posture).
 //!    The deviation channels (three per segment, radians; and the pelvis height, metres) are
 //!    log-maps about a reference rotation that follows the segment's 10 s mean
 //!    ([`DESCRIPTOR_MEMORY_S`]): when that mean has moved more than [`REREFERENCE_RAD`]
@@ -45,8 +45,8 @@ pub mod prepared;
 pub mod track;
 
 use crate::skeleton::{KinectJoint, Skeleton};
-use crate::style::rotations::feet::Leg;
-use crate::style::rotations::pose::{FrameRule, PoseError, SegmentTree, rest_direction};
+use crate::style::v2::feet::Leg;
+use crate::style::v2::pose::{FrameRule, PoseError, SegmentTree, rest_direction};
 use glam::DVec3;
 
 /// Seconds of the ankles' separation the cadence is read from (several strides: a
@@ -212,7 +212,7 @@ impl V2Layout {
             depends,
             carrier_joint,
             legs: Leg::of(skeleton),
-            arms: crate::style::rotations::arms::arms_of(skeleton),
+            arms: crate::style::v2::arms::arms_of(skeleton),
             tree,
             n,
             d,

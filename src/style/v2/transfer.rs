@@ -18,16 +18,16 @@
 //!    relative to its shoulder, [`arms`]); feet held during the input's contacts
 //!    ([`feet`]).
 
-use super::analysis::{Deviations, describe, grid_len, on_grid};
-use super::arms;
-use super::change::{self, Pair};
-use super::feet::{self, Leg};
-use super::model::RotationModel;
-use super::pairs::{Candidate, rank_actions};
-use super::pose::{BodyPose, PoseError};
 use crate::skeleton::{Body, Clip, Frame, Joint, Skeleton, StyleTag};
+use crate::style::analysis::spectrum::{FftPlan, SpectrumError};
 use crate::style::model::{StyleModel, body_size_m};
-use crate::style::spectrum::{FftPlan, SpectrumError};
+use crate::style::v2::analysis::{Deviations, describe, grid_len, on_grid};
+use crate::style::v2::arms;
+use crate::style::v2::change::{self, Pair};
+use crate::style::v2::feet::{self, Leg};
+use crate::style::v2::model::RotationModel;
+use crate::style::v2::pairs::{Candidate, rank_actions};
+use crate::style::v2::pose::{BodyPose, PoseError};
 use glam::{DQuat, DVec3};
 use realfft::num_complex::Complex64;
 use serde::Serialize;

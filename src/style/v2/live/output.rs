@@ -2,28 +2,71 @@
 //! the newest, forward kinematics with the performer's bone lengths, the wrists kept near
 //! the performer's (the action kept), feet held in their contacts.
 
-use super::V2Layout;
-use super::track::V2Track;
 use crate::skeleton::Joint;
-use crate::style::rotations::arms::{ARM_SLACK_M, keep_arm};
-use crate::style::rotations::feet::{CONTACT_HEIGHT_M, CONTACT_SPEED_M_S, pull_ankle};
-use crate::style::rotations::pose::{exp, pelvis_of, place_joints};
-use crate::style::stream::body::PREDICTOR_REFIT;
-use crate::style::stream::predict::{AR_ORDER, at};
-use crate::style::stream::tap_kernel::{KernelTools, apply_folded, fold_window};
-use crate::style::stream::window::{WindowPlan, WindowScratch, dot4, sum4};
+use crate::style::live::body::{BodyEngine, TapTools};
+use crate::style::live::predict::{AR_ORDER, PREDICTOR_REFIT, at};
+use crate::style::live::tap_kernel::{KernelTools, apply_folded, fold_window};
+use crate::style::live::window::{WindowPlan, WindowScratch, dot4, sum4};
+use crate::style::v2::arms::{ARM_SLACK_M, keep_arm};
+use crate::style::v2::feet::{CONTACT_HEIGHT_M, CONTACT_SPEED_M_S, pull_ankle};
+use crate::style::v2::live::V2Layout;
+use crate::style::v2::live::track::V2Track;
+use crate::style::v2::pose::{exp, pelvis_of, place_joints};
 use glam::{DQuat, DVec3};
 use ringbuf::traits::Consumer;
 
 /// Output samples over which a foot's hold blends out after its contact.
 const FOOT_BLEND_SAMPLES: usize = 6;
 
-/// What the output tap works with, shared by the stage's bodies: the window plan, its
-/// buffers and the tap kernels' transform (`None`: the window is transformed per frame).
-pub struct TapTools<'a> {
-    pub plan: &'a WindowPlan,
-    pub scratch: &'a mut WindowScratch,
-    pub kernels: Option<&'a mut KernelTools>,
+/// Engine v2 in a body slot of the live machinery: each record the slot keeps goes to
+/// [`V2Track::push`], its output is [`V2Track::output`] with the arms kept.
+impl BodyEngine for V2Track {
+    type Layout = V2Layout;
+
+    fn new(layout: &V2Layout) -> V2Track {
+        V2Track::new(layout)
+    }
+
+    fn push(&mut self, layout: &V2Layout, record: &[Joint], start: bool) -> bool {
+        V2Track::push(self, layout, record, start)
+    }
+
+    fn output(
+        &mut self,
+        layout: &V2Layout,
+        tools: TapTools<'_>,
+        o: usize,
+        record: &[Joint],
+        out: &mut [Joint],
+    ) {
+        V2Track::output(self, layout, tools, o, record, out);
+        self.keep_arms(layout, record, out);
+    }
+
+    fn release(&mut self) {
+        V2Track::release(self);
+    }
+}
+
+impl V2Track {
+    /// Keeps each wrist of `out` within `ARM_SLACK_M` of `rec`'s, before the slot's turn
+    /// limit (an elbow the IK swings round is slowed like any other turn; a slowed turn
+    /// may leave a wrist behind for a few frames): the action stays the action.
+    fn keep_arms(&mut self, l: &V2Layout, rec: &[Joint], out: &mut [Joint]) {
+        for (p, o) in self.arm_positions.iter_mut().zip(out.iter()) {
+            *p = o.position;
+        }
+        let mut moved = false;
+        for arm in &l.arms {
+            let reach = rec[arm.ankle].position - rec[arm.hip].position;
+            moved |= keep_arm(&mut self.arm_positions, arm, reach, ARM_SLACK_M);
+        }
+        if moved {
+            for (o, p) in out.iter_mut().zip(&self.arm_positions) {
+                o.position = *p;
+            }
+        }
+    }
 }
 
 impl V2Track {

@@ -104,7 +104,7 @@ impl BoneMedian {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::style::rotations::pose::chordal_mean;
+    use crate::style::v2::pose::chordal_mean;
     use glam::DVec3;
 
     #[test]

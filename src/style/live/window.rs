@@ -5,7 +5,7 @@
 //! weights `w` and their weighted mean `μ = Σ w·x / Σ w`, the transform input is
 //! `u = w·(x − μ)` (the mean is posture and is moved separately, as the model learned it),
 //! `U = FFT(u)`, and amplitudes read in the model's units (a sinusoid of amplitude `a`
-//! reads `a`, as in `style::spectrum::WelchAnalyzer`): `R[k] = c_k·|U[k]| / Σw`, `c_k = 2`
+//! reads `a`, as in `style::analysis::spectrum::WelchAnalyzer`): `R[k] = c_k·|U[k]| / Σw`, `c_k = 2`
 //! (1 at Nyquist). The stage changes each bin by a real gain `g[k]` (input phase kept) and
 //! needs the result at one sample only, the tap `m` (`o` = 0..=d samples before the
 //! newest). The inverse DFT at that one sample is
@@ -32,11 +32,11 @@
 //!   sample (a reversed signal has the same amplitude spectrum).
 //! - `predictive`: a Hann window (as the model was learned with) centred on the tap: the
 //!   `n/2 − 1 − o` samples after the newest are predicted by the body's linear predictor
-//!   (`style::stream::predict`), so the tap sits at the window's peak (`m = n/2`,
+//!   (`style::live::predict`), so the tap sits at the window's peak (`m = n/2`,
 //!   `w[m] = 1`) and the analysis sees the motion on both sides of it, as offline does.
 
-use super::predict::{AR_ORDER, SharedPredictor, at};
-use crate::style::spectrum::{SpectrumError, bin_weight, hann};
+use crate::style::analysis::spectrum::{SpectrumError, bin_weight, hann};
+use crate::style::live::predict::{AR_ORDER, SharedPredictor, at};
 use realfft::num_complex::Complex32;
 use realfft::{RealFftPlanner, RealToComplex};
 use std::sync::Arc;
@@ -381,7 +381,7 @@ impl WindowPlan {
 
     /// The window as [`WindowPlan::analyse`] builds it before weighting, into
     /// `input[..n]`: mean-removed, and for the predictive window its newest `n − p`
-    /// samples then `p` predicted ones. What a [`super::tap_kernel`] kernel is applied to.
+    /// samples then `p` predicted ones. What a [`crate::style::live::tap_kernel`] kernel is applied to.
     pub fn fill_unweighted(
         &self,
         older: &[f64],
@@ -458,7 +458,7 @@ fn centre_into(dst: &mut [f32], src: &[f64], mean: f64) {
 
 /// `Σ xs` with four interleaved partial sums (a single running sum is one long chain of
 /// dependent additions, where successive elements wait for each other).
-pub(super) fn sum4<T>(xs: &[T]) -> T
+pub fn sum4<T>(xs: &[T]) -> T
 where
     T: Copy + Default + std::ops::Add<Output = T> + std::ops::AddAssign + std::iter::Sum,
 {
@@ -474,7 +474,7 @@ where
 }
 
 /// `Σ x·w` with four interleaved partial sums (f32 or f64).
-pub(super) fn dot4<T>(xs: &[T], ws: &[T]) -> T
+pub fn dot4<T>(xs: &[T], ws: &[T]) -> T
 where
     T: Copy + Default + std::ops::Mul<Output = T> + std::ops::AddAssign + std::ops::Add<Output = T>,
 {
@@ -510,8 +510,8 @@ fn tap_index(kind: AnalysisWindow, n: usize, o: usize) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::style::spectrum::FftPlan;
-    use crate::style::stream::predict::LagSums;
+    use crate::style::analysis::spectrum::FftPlan;
+    use crate::style::live::predict::LagSums;
     use realfft::num_complex::Complex64;
 
     /// The displacement at the tap computed by a full inverse FFT (in f64).

@@ -10,7 +10,7 @@
 //!
 //! Plans are made once ([`FftPlan::new`]) and every transform works in caller-owned
 //! buffers ([`FftScratch`]), so [`FftPlan::forward`] and [`FftPlan::inverse`] allocate
-//! nothing (the streaming stage plans its own `f32` transform: `style::stream::window`).
+//! nothing (the streaming stage plans its own `f32` transform: `style::live::window`).
 //! [`WelchAnalyzer`] averages
 //! Hann-windowed, 50 %-overlapped amplitude spectra, which is how style models are learned
 //! so that they do not depend on one clip's length.

@@ -30,7 +30,7 @@
 //! hips) pass through unchanged.
 
 use crate::skeleton::{Body, BodyPart, Clip, KinectJoint, Skeleton};
-use crate::style::tracks::TrackError;
+use crate::style::analysis::tracks::TrackError;
 use glam::{DMat3, DQuat, DVec3};
 
 /// Why a body has no rotation representation.

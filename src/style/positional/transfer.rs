@@ -29,23 +29,23 @@
 //! - `ratio`: `R' = R·((R^s + ε)/(R^r + ε))^α`, which adds no energy where the input has
 //!   none; DC as in `default`.
 
-use super::classes::{BodyClass, ClassThresholds, Classification};
-use super::follow::{Follow, follow_plan};
-use super::model::{Axis, ModelError, ResampledChannel, StyleModel, body_size_m};
-use super::spectrum::{FftPlan, SpectrumError, amplitude_scale, polar_bin};
-use super::tracks::{LocalTracks, TrackError};
 use crate::post::bones::BoneRestorer;
 use crate::skeleton::{Clip, KinectJoint, StyleTag};
+use crate::style::analysis::classes::{BodyClass, ClassThresholds, Classification};
+use crate::style::analysis::follow::{Follow, follow_plan};
+use crate::style::analysis::spectrum::{FftPlan, SpectrumError, amplitude_scale, polar_bin};
+use crate::style::analysis::tracks::{LocalTracks, TrackError};
+use crate::style::model::{Axis, ModelError, ResampledChannel, StyleModel, body_size_m};
 use glam::DVec3;
 use realfft::num_complex::Complex64;
 use std::sync::Arc;
 
-/// How a style is applied. `v2` is engine v2 (`style::rotations`); the other three are
+/// How a style is applied. `v2` is engine v2 (`style::v2`); the other three are
 /// the positional transfer of this module.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum TransferMode {
     /// Engine v2: joint rotations, pairs like the input, shrunk log gains, capped
-    /// posture, tempo, planted feet (`style::rotations::transfer`).
+    /// posture, tempo, planted feet (`style::v2::transfer`).
     #[default]
     V2,
     /// Positions: clamped additive, signed DC posture offset, body-size scaled (the

@@ -5,8 +5,8 @@
 //! whose neutral clip is shorter than the analysis window are no candidates: their
 //! spectra describe less than one window.
 
-use super::model::{ActionData, ClipDescriptor, RotationModel};
-use super::pose::{exp, log};
+use crate::style::v2::model::{ActionData, ClipDescriptor, RotationModel};
+use crate::style::v2::pose::{exp, log};
 use glam::DVec3;
 use serde::Serialize;
 

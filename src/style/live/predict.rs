@@ -1,6 +1,6 @@
 //! Linear prediction of a body's channels a little way past the newest sample, so that the
 //! `predictive` analysis window can be centred on the output tap although the samples
-//! after it have not happened yet (`style::stream::window`).
+//! after it have not happened yet (`style::live::window`).
 //!
 //! One autoregressive model of order [`AR_ORDER`] per body, shared by all its channels:
 //! the channels move with the same rhythm (a gait cycle, a wave), so their autocorrelations,
@@ -253,6 +253,20 @@ fn step(coefficients: &[f64; AR_ORDER], h: &mut [f64; AR_ORDER]) -> f64 {
     h.copy_within(1.., 0);
     h[p - 1] = y;
     y
+}
+
+/// Samples between refits of a body's predictor.
+pub const PREDICTOR_REFIT: usize = 4;
+
+/// A ring of the last `n` samples of one channel, oldest first.
+pub type Ring = ringbuf::LocalRb<ringbuf::storage::Heap<f64>>;
+
+/// Pushes `v` into a full ring, keeping its lagged sums in step.
+pub fn push_sample(ring: &mut Ring, lag: &mut LagSums, v: f64) {
+    use ringbuf::traits::{Consumer, RingBuffer};
+    let (older, newer) = ring.as_slices();
+    lag.push(older, newer, v);
+    ring.push_overwrite(v);
 }
 
 #[cfg(test)]

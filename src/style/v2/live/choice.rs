@@ -1,24 +1,24 @@
 //! Pairs chosen live (DESIGN.md "Pairs like the input"): every
-//! [`super::CHOICE_EVERY_S`] a body's descriptor (the amplitude spectra of its deviation
+//! [`crate::style::v2::live::CHOICE_EVERY_S`] a body's descriptor (the amplitude spectra of its deviation
 //! windows, its window means in the body frame and its cadence, each averaged over the
-//! last [`super::DESCRIPTOR_MEMORY_S`] of choices, as the offline Welch average spans
+//! last [`crate::style::v2::live::DESCRIPTOR_MEMORY_S`] of choices, as the offline Welch average spans
 //! the whole clip) is compared with each training action's
 //! neutral clip exactly as offline (RMS spectral difference over 0.2–6 Hz and RMS posture
 //! angle, each over its median across the actions), and the `k` nearest actions' pairs
 //! give the body's gains. Everything works in buffers made once.
 
-use super::math::nearest_rotation;
-use super::prepared::{LiveStyle, MAX_ACTIONS, MAX_PAIRS};
-use super::track::{TermTables, V2Track, cadence_fft_len, descriptor_bins};
-use super::{V2Channel, V2Layout};
-use crate::style::rotations::change::{
+use crate::style::analysis::spectrum::{SpectrumError, hann};
+use crate::style::live::predict::SharedPredictor;
+use crate::style::live::window::{AnalysisWindow, WindowPlan, WindowScratch};
+use crate::style::stream::mix::{Term, strongest_by};
+use crate::style::v2::change::{
     EPSILON_M, EPSILON_RAD, MAX_LOG_GAIN, at_hz, cadence_factor_values, shrink,
 };
-use crate::style::rotations::pose::log;
-use crate::style::spectrum::{SpectrumError, hann};
-use crate::style::stream::mix::{Term, strongest_by};
-use crate::style::stream::predict::SharedPredictor;
-use crate::style::stream::window::{AnalysisWindow, WindowPlan, WindowScratch};
+use crate::style::v2::live::math::nearest_rotation;
+use crate::style::v2::live::prepared::{LiveStyle, MAX_ACTIONS, MAX_PAIRS};
+use crate::style::v2::live::track::{TermTables, V2Track, cadence_fft_len, descriptor_bins};
+use crate::style::v2::live::{V2Channel, V2Layout};
+use crate::style::v2::pose::log;
 use glam::{DMat3, DVec3};
 use realfft::num_complex::Complex64;
 use realfft::{RealFftPlanner, RealToComplex};
@@ -59,7 +59,7 @@ impl ChoiceTools {
 
 /// The actions chosen for one table, and whether they differ from the table's.
 struct Choice {
-    chosen: [usize; super::MAX_PAIRS_K],
+    chosen: [usize; crate::style::v2::live::MAX_PAIRS_K],
     count: usize,
 }
 
@@ -129,7 +129,7 @@ impl V2Track {
     }
 
     /// Chooses pairs for every table when a choice is due (every
-    /// [`super::CHOICE_EVERY_S`], once half a window is in). `size_m`: the performer's
+    /// [`crate::style::v2::live::CHOICE_EVERY_S`], once half a window is in). `size_m`: the performer's
     /// body size, metres. Returns true when a choice was made.
     pub fn choose(&mut self, lay: &V2Layout, tools: &mut ChoiceTools, size_m: Option<f64>) -> bool {
         if self.samples < lay.n / 2 || self.since_choice < lay.choice_every {
@@ -352,7 +352,7 @@ impl V2Track {
             distance[a] = norm(spectral[a], ms) + norm(posture[a], mp);
         }
         let mut choice = Choice {
-            chosen: [0; super::MAX_PAIRS_K],
+            chosen: [0; crate::style::v2::live::MAX_PAIRS_K],
             count: 0,
         };
         let mut taken = [false; MAX_ACTIONS];

@@ -10,9 +10,9 @@
 //! The kernel changes only when the gains do (a choice, a cross-fade step), so a frame
 //! costs a dot product per channel instead of a forward transform.
 
-use super::predict::{AR_ORDER, SharedPredictor};
-use super::window::{WindowPlan, dot4};
-use crate::style::spectrum::SpectrumError;
+use crate::style::analysis::spectrum::SpectrumError;
+use crate::style::live::predict::{AR_ORDER, SharedPredictor};
+use crate::style::live::window::{WindowPlan, dot4};
 use realfft::num_complex::Complex32;
 use realfft::{ComplexToReal, RealFftPlanner};
 use std::sync::Arc;
@@ -135,7 +135,7 @@ pub fn apply_folded(older: &[f64], newer: &[f64], folded: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::style::stream::window::AnalysisWindow;
+    use crate::style::live::window::AnalysisWindow;
 
     /// The kernel's dot product equals the transform path's change at the tap, for
     /// every window it serves and several taps and gains.

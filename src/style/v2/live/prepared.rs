@@ -6,10 +6,10 @@
 
 use crate::skeleton::KinectJoint;
 use crate::style::model::StyleModel;
-use crate::style::rotations::change::{self, Pair};
-use crate::style::rotations::model::ClipDescriptor;
-use crate::style::rotations::pairs::COMPARE_BAND_HZ;
-use crate::style::rotations::pose::exp;
+use crate::style::v2::change::{self, Pair};
+use crate::style::v2::model::ClipDescriptor;
+use crate::style::v2::pairs::COMPARE_BAND_HZ;
+use crate::style::v2::pose::exp;
 use glam::{DQuat, DVec3};
 use std::ops::Range;
 use std::sync::Arc;
@@ -155,7 +155,7 @@ fn neutral_band(neutral: &ClipDescriptor, segments: &[KinectJoint], band: &[usiz
 /// One pair on the stage's channels.
 fn live_pair(
     pair: &Pair,
-    rotations: &crate::style::rotations::model::RotationModel,
+    rotations: &crate::style::v2::model::RotationModel,
     segments: &[KinectJoint],
     model_bins: usize,
 ) -> LivePair {

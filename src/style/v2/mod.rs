@@ -8,12 +8,14 @@
 //! - [`pairs`]: which training actions are like the input;
 //! - [`change`]: log gains, posture deltas, tempo, combined with shrinkage;
 //! - [`feet`]: contacts and two-bone IK;
-//! - [`transfer`]: the whole clip, offline.
+//! - [`transfer`]: the whole clip, offline;
+//! - [`live`]: the same per body and frame in the streaming stage, allocation-free.
 
 pub mod analysis;
 pub mod arms;
 pub mod change;
 pub mod feet;
+pub mod live;
 pub mod model;
 pub mod pairs;
 pub mod pose;

@@ -129,7 +129,7 @@ pub const LOWER_JOINTS: [KinectJoint; 6] = [
 /// backwards without swinging the arms). The Kinect v2 gesture recordings sit at
 /// 0.003..0.015; the seated Kinect `Rec01_joints` recording at 0.79 from its noisy
 /// inferred legs when every joint counts, 0 with the legs left out because Kinect tracks
-/// them in 2–10 % of its frames ([`crate::style::tracks::LocalTracks::classify`] counts
+/// them in 2–10 % of its frames ([`crate::style::analysis::tracks::LocalTracks::classify`] counts
 /// only joints tracked in at least half the frames).
 /// `upper_below = 0.25` sits in the gap above every neutral gesture but the second slash,
 /// `lower_above = 0.8` above every clip whose arms move with its legs.

@@ -4,8 +4,8 @@
 //! two-bone IK (shoulder fixed, the elbow bending as it did), the hand turned with the
 //! forearm.
 
-use super::feet::{Leg, two_bone_ik};
 use crate::skeleton::{KinectJoint, Skeleton};
+use crate::style::v2::feet::{Leg, two_bone_ik};
 use glam::{DQuat, DVec3};
 
 /// How far the styled wrist may be from the input's, relative to its shoulder, metres.

@@ -13,10 +13,10 @@
 //! and a model learned on one speaks to the other. The pelvis height (metres) is one
 //! more channel.
 
-use super::model::ClipDescriptor;
-use super::pose::{BodyPose, FrameRule, chordal_mean, exp, log};
 use crate::skeleton::KinectJoint;
-use crate::style::spectrum::{SpectrumError, WelchAnalyzer};
+use crate::style::analysis::spectrum::{SpectrumError, WelchAnalyzer};
+use crate::style::v2::model::ClipDescriptor;
+use crate::style::v2::pose::{BodyPose, FrameRule, chordal_mean, exp, log};
 use glam::{DQuat, DVec3};
 use std::collections::BTreeMap;
 
@@ -170,7 +170,7 @@ pub fn cadence_hz(pose: &BodyPose, rate_hz: f64) -> Option<f64> {
     let mut planner = realfft::RealFftPlanner::<f64>::new();
     let fft = planner.plan_fft_forward(n);
     let mut buf = vec![0.0; n];
-    let hann = crate::style::spectrum::hann(len);
+    let hann = crate::style::analysis::spectrum::hann(len);
     for (i, v) in separation.iter().enumerate() {
         buf[i] = (v - mean) * hann[i];
     }

@@ -3,45 +3,36 @@
 //! trusted, its body-part class, its size and its One Euro filters. Everything is made
 //! once per slot (the stage has six) and reused for every body that takes the slot.
 
-use super::derive::Derivations;
-use super::effects::Effects;
-use super::predict::{AR_ORDER, LagSums, SharedPredictor, at};
-use super::tap_kernel::KernelTools;
-use super::turn_limit::{MAX_STYLE_TURN_RAD_S, TurnLimit};
-use super::v2::V2Layout;
-use super::v2::output::TapTools;
-use super::v2::track::V2Track;
-use super::window::{WindowPlan, WindowScratch, sum4};
 use crate::post::bones::BoneRestorer;
 use crate::post::one_euro::{OneEuroBody, OneEuroParams};
 use crate::skeleton::{
     Body, BodyFrame, BodyTransform, Joint, KINECT_JOINT_COUNT, KinectJoint, Skeleton, TrackingState,
 };
-use crate::style::classes::{
+use crate::style::analysis::classes::{
     BodyClass, ClassThresholds, LOWER_JOINTS, UPPER_JOINTS, classify_energies, classify_samples,
 };
-use crate::style::follow::Follow;
+use crate::style::analysis::follow::Follow;
+use crate::style::live::derive::Derivations;
+use crate::style::live::predict::{
+    AR_ORDER, LagSums, PREDICTOR_REFIT, Ring, SharedPredictor, at, push_sample,
+};
+use crate::style::live::tap_kernel::KernelTools;
+use crate::style::live::turn_limit::{MAX_STYLE_TURN_RAD_S, TurnLimit};
+use crate::style::live::window::{WindowPlan, WindowScratch, sum4};
 use crate::style::model::{Axis, body_size_m};
-use crate::style::transfer::{TransferMode, is_root_trajectory};
+use crate::style::positional::transfer::{TransferMode, is_root_trajectory};
+use crate::style::stream::effects::Effects;
 use glam::DVec3;
-use ringbuf::LocalRb;
-use ringbuf::storage::Heap;
 use ringbuf::traits::{Consumer, RingBuffer};
 
 /// How long a body's class detection remembers, seconds: the time constant of the running
 /// mean of its windows' motion energies.
 pub const CLASS_MEMORY_S: f64 = 10.0;
 
-/// Samples between refits of a body's predictor.
-pub const PREDICTOR_REFIT: usize = 4;
-
 /// Samples between class detections: a quarter window.
 fn classify_every(n: usize) -> usize {
     (n / 4).max(1)
 }
-
-/// A ring of the last `n` samples of one channel, oldest first.
-pub(super) type Ring = LocalRb<Heap<f64>>;
 
 /// One channel: a skeleton joint's coordinate on one axis of the body-local frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -54,9 +45,44 @@ pub struct ChannelRef {
     pub axis: Axis,
 }
 
-/// What the stage knows about the skeleton and the window, shared by every slot.
-#[derive(Debug, Clone)]
-pub struct Layout {
+/// What the output tap works with, shared by the stage's bodies: the window plan, its
+/// buffers and the tap kernels' transform (`None`: the window is transformed per frame).
+pub struct TapTools<'a> {
+    pub plan: &'a WindowPlan,
+    pub scratch: &'a mut WindowScratch,
+    pub kernels: Option<&'a mut KernelTools>,
+}
+
+/// The per-body part of an engine that a slot carries beside the machinery (engine v2's
+/// `style::v2::live::track::V2Track`): it sees every record the slot keeps (grid sample,
+/// held and derived joints, in world coordinates) and styles the output from them. The
+/// machinery names no engine; the stage picks the one it runs. The positional modes run
+/// without one, on the slot's own channel rings ([`BodySlot::output`]).
+pub trait BodyEngine {
+    /// What the engines of every slot share, made once by the stage.
+    type Layout;
+    /// A free engine for one slot.
+    fn new(layout: &Self::Layout) -> Self;
+    /// Takes in the body's newest record (`start`: the body starts afresh). True when the
+    /// engine started afresh on its own (the body's bone lengths jumped).
+    fn push(&mut self, layout: &Self::Layout, record: &[Joint], start: bool) -> bool;
+    /// The styled output of `record`, the sample `o` before the newest, into `out` (the
+    /// slot then limits its turns and filters it).
+    fn output(
+        &mut self,
+        layout: &Self::Layout,
+        tools: TapTools<'_>,
+        o: usize,
+        record: &[Joint],
+        out: &mut [Joint],
+    );
+    /// Forgets the body: the slot is freed.
+    fn release(&mut self);
+}
+
+/// What the stage knows about the skeleton and the window, shared by every slot; `E` is
+/// the engine the slots carry.
+pub struct Layout<E: BodyEngine> {
     pub skeleton: std::sync::Arc<Skeleton>,
     /// The channels, in the order of the library's tables.
     pub channels: Vec<ChannelRef>,
@@ -75,14 +101,14 @@ pub struct Layout {
     pub spine_base: Option<usize>,
     pub hip_left: Option<usize>,
     pub hip_right: Option<usize>,
-    /// Stand-ins for the joints a source does not track ([`super::derive`]).
+    /// Stand-ins for the joints a source does not track ([`crate::style::live::derive`]).
     pub derivations: Derivations,
-    /// The live engine v2 layout when the stage runs engine v2 (then `channels` is
+    /// The engines' shared layout when the stage runs one (engine v2; then `channels` is
     /// empty: the positional rings are not kept).
-    pub v2: Option<std::sync::Arc<V2Layout>>,
+    pub engine: Option<std::sync::Arc<E::Layout>>,
 }
 
-impl Layout {
+impl<E: BodyEngine> Layout<E> {
     /// The layout of `skeleton` for windows of `n` samples and a delay of `d`.
     pub fn new(
         skeleton: std::sync::Arc<Skeleton>,
@@ -90,7 +116,7 @@ impl Layout {
         d: usize,
         rate_hz: f64,
         bins: usize,
-    ) -> Layout {
+    ) -> Layout<E> {
         let mut channels = Vec::new();
         let mut kinect_channel = vec![None; crate::skeleton::KINECT_JOINT_COUNT * 3];
         for j in 0..skeleton.len() {
@@ -123,7 +149,7 @@ impl Layout {
             d,
             class_memory_evaluations: (CLASS_MEMORY_S * rate_hz / classify_every(n) as f64)
                 .max(1.0),
-            v2: None,
+            engine: None,
         }
     }
 
@@ -142,8 +168,8 @@ pub enum Reject {
 }
 
 /// What the output of one slot needs from the stage.
-pub struct OutputContext<'a> {
-    pub layout: &'a Layout,
+pub struct OutputContext<'a, E: BodyEngine> {
+    pub layout: &'a Layout<E>,
     pub plan: &'a WindowPlan,
     pub effects: &'a Effects,
     /// The follow plan; `None` while no style has been seen (nothing is styled).
@@ -190,7 +216,7 @@ fn plausible(p: DVec3) -> bool {
 const MIN_TRACKED_SHARE: f64 = 0.5;
 
 /// One body slot.
-pub struct BodySlot {
+pub struct BodySlot<E: BodyEngine> {
     /// The body's id while the slot is taken.
     pub id: u32,
     /// True while a body holds the slot.
@@ -203,7 +229,7 @@ pub struct BodySlot {
     pub last_seen_us: i64,
     /// Joints held in the last frame taken in.
     pub held: usize,
-    /// Joints given a stand-in in the last frame taken in ([`super::derive`]).
+    /// Joints given a stand-in in the last frame taken in ([`crate::style::live::derive`]).
     pub derived: usize,
     /// The frame being taken in, its stand-ins made.
     derived_joints: Vec<Joint>,
@@ -239,7 +265,7 @@ pub struct BodySlot {
     /// 0..1: the mean over the samples since the body appeared, and once there are a
     /// window's worth a running mean over about a window. The classifier counts only
     /// joints tracked in at least half of them, as offline
-    /// ([`crate::style::tracks::LocalTracks::classify`]): a seated performer's inferred
+    /// ([`crate::style::analysis::tracks::LocalTracks::classify`]): a seated performer's inferred
     /// legs are noise, not motion.
     tracked_share: [f64; KINECT_JOINT_COUNT],
     /// Samples in `tracked_share` (up to the window length).
@@ -258,21 +284,19 @@ pub struct BodySlot {
     row: Vec<f32>,
     /// One channel's per-bin displacement contributions, `bins` values, metres.
     contrib: Vec<f32>,
-    /// The body's engine v2 state (when the stage runs engine v2).
-    pub v2: Option<V2Track>,
-    /// Times the v2 track started afresh in the last ingest (bone lengths jumped).
-    pub v2_restarted: u64,
-    /// How fast the style may change each bone's turn ([`super::turn_limit`]).
+    /// The body's engine state (when the stage runs an engine: engine v2).
+    pub engine: Option<E>,
+    /// Times the engine started afresh in the last ingest (bone lengths jumped).
+    pub engine_restarted: u64,
+    /// How fast the style may change each bone's turn ([`crate::style::live::turn_limit`]).
     turn_limit: TurnLimit,
     /// Bone-frames whose style turn was slowed since the stage last took the count.
     pub turns_limited: u64,
-    /// The output's positions, for keeping its arms ([`BodySlot::keep_arms`]), metres.
-    arm_positions: Vec<DVec3>,
 }
 
-impl BodySlot {
+impl<E: BodyEngine> BodySlot<E> {
     /// A free slot for `layout`.
-    pub fn new(layout: &Layout) -> BodySlot {
+    pub fn new(layout: &Layout<E>) -> BodySlot<E> {
         let j = layout.joints();
         let r = layout.d + 1;
         BodySlot {
@@ -323,11 +347,10 @@ impl BodySlot {
             delta: vec![DVec3::ZERO; j],
             row: vec![0.0; layout.bins],
             contrib: vec![0.0; layout.bins],
-            v2: layout.v2.as_deref().map(V2Track::new),
-            v2_restarted: 0,
+            engine: layout.engine.as_deref().map(E::new),
+            engine_restarted: 0,
             turn_limit: TurnLimit::new(j),
             turns_limited: 0,
-            arm_positions: vec![DVec3::ZERO; j],
         }
     }
 
@@ -349,7 +372,7 @@ impl BodySlot {
         self.share_samples = 0;
         self.energy_upper = 0.0;
         self.energy_lower = 0.0;
-        if let Some(t) = &mut self.v2 {
+        if let Some(t) = &mut self.engine {
             t.release();
         }
     }
@@ -364,7 +387,7 @@ impl BodySlot {
     }
 
     /// The body-local frame from the reliable hips (and pelvis) of `joints`.
-    fn frame_of(layout: &Layout, joints: &[Joint]) -> Option<BodyFrame> {
+    fn frame_of(layout: &Layout<E>, joints: &[Joint]) -> Option<BodyFrame> {
         let reliable = |i: Option<usize>| {
             i.and_then(|i| joints.get(i))
                 .filter(|j| j.is_reliable() && plausible(j.position))
@@ -379,7 +402,7 @@ impl BodySlot {
     /// taken in (and passes through unstyled) rather than left out: from its hips as
     /// the tracker guesses them (inferred), else facing the camera at the middle of its
     /// plausible joints. `None` when no joint is plausible.
-    fn guessed_frame(layout: &Layout, joints: &[Joint]) -> Option<BodyFrame> {
+    fn guessed_frame(layout: &Layout<E>, joints: &[Joint]) -> Option<BodyFrame> {
         let plausible_at = |i: Option<usize>| {
             i.and_then(|i| joints.get(i))
                 .map(|j| j.position)
@@ -412,7 +435,7 @@ impl BodySlot {
     /// parent.
     pub fn ingest(
         &mut self,
-        layout: &Layout,
+        layout: &Layout<E>,
         body: &Body,
         g: u64,
         time_us: i64,
@@ -502,7 +525,7 @@ impl BodySlot {
     /// [`MAX_POSITION_M`] always, a jump faster than [`MAX_SPEED_M_S`] from the last
     /// reliable position for one frame (a second one in a row is believed: the joint did
     /// get there). True when the input was impossible.
-    fn take_joint(&mut self, layout: &Layout, j: usize, t: BodyTransform, dt_s: f64) -> bool {
+    fn take_joint(&mut self, layout: &Layout<E>, j: usize, t: BodyTransform, dt_s: f64) -> bool {
         let input = self.derived_joints[j];
         let mut reliable = input.is_reliable() && plausible(input.position);
         if reliable && self.has_good[j] && dt_s.is_finite() {
@@ -571,7 +594,7 @@ impl BodySlot {
         impossible
     }
 
-    fn start(&mut self, layout: &Layout, g: u64, frame: BodyFrame) {
+    fn start(&mut self, layout: &Layout<E>, g: u64, frame: BodyFrame) {
         self.active = true;
         self.first_g = g;
         self.samples = 1;
@@ -603,21 +626,21 @@ impl BodySlot {
             self.rec_frame[r] = frame;
         }
         self.rec_head = 0;
-        self.push_v2(layout, true);
+        self.push_engine(layout, true);
     }
 
-    /// Hands the newest record to the engine v2 track, if any.
-    fn push_v2(&mut self, layout: &Layout, start: bool) {
-        if let (Some(t), Some(l)) = (&mut self.v2, layout.v2.as_deref()) {
+    /// Hands the newest record to the engine, if any.
+    fn push_engine(&mut self, layout: &Layout<E>, start: bool) {
+        if let (Some(t), Some(l)) = (&mut self.engine, layout.engine.as_deref()) {
             let j = layout.joints();
             let r = self.rec_head;
             if t.push(l, &self.rec_joints[r * j..(r + 1) * j], start) {
-                self.v2_restarted += 1;
+                self.engine_restarted += 1;
             }
         }
     }
 
-    fn push_current(&mut self, layout: &Layout, frame: BodyFrame) {
+    fn push_current(&mut self, layout: &Layout<E>, frame: BodyFrame) {
         for ((ring, lag), ch) in self
             .rings
             .iter_mut()
@@ -634,12 +657,12 @@ impl BodySlot {
         self.rec_joints[r * j..(r + 1) * j].copy_from_slice(&self.cur_joints);
         self.rec_local[r * j..(r + 1) * j].copy_from_slice(&self.cur_local);
         self.rec_frame[r] = frame;
-        self.push_v2(layout, false);
+        self.push_engine(layout, false);
     }
 
     /// Pushes the sample a fraction `w` of the way from the newest record to the
     /// current input (filling a gap in the grid).
-    fn push_interpolated(&mut self, layout: &Layout, w: f64, frame: BodyFrame) {
+    fn push_interpolated(&mut self, layout: &Layout<E>, w: f64, frame: BodyFrame) {
         let j = layout.joints();
         let prev = self.rec_head;
         let next = (prev + 1) % (layout.d + 1);
@@ -667,10 +690,10 @@ impl BodySlot {
         }
         let h = pelvis_height(layout, &self.rec_local[next * j..(next + 1) * j]);
         self.pelvis_ring.push_overwrite(h);
-        self.push_v2(layout, false);
+        self.push_engine(layout, false);
     }
 
-    fn reclassify(&mut self, layout: &Layout, thresholds: &ClassThresholds) {
+    fn reclassify(&mut self, layout: &Layout<E>, thresholds: &ClassThresholds) {
         let n = layout.n;
         let (pa, pb) = self.pelvis_ring.as_slices();
         let rings = &self.rings;
@@ -753,11 +776,11 @@ impl BodySlot {
 
     /// Computes the output for the sample `o` steps before the newest (grid index
     /// `out_g`) into [`BodySlot::out`].
-    pub fn output(&mut self, ctx: &mut OutputContext<'_>, o: usize, out_g: u64) {
+    pub fn output(&mut self, ctx: &mut OutputContext<'_, E>, o: usize, out_g: u64) {
         let layout = ctx.layout;
         let j = layout.joints();
         let r = (self.rec_head + layout.d + 1 - o.min(layout.d)) % (layout.d + 1);
-        if let (Some(t), Some(l)) = (&mut self.v2, layout.v2.as_deref()) {
+        if let (Some(t), Some(l)) = (&mut self.engine, layout.engine.as_deref()) {
             let tools = TapTools {
                 plan: ctx.plan,
                 scratch: ctx.scratch,
@@ -770,7 +793,6 @@ impl BodySlot {
                 &self.rec_joints[r * j..(r + 1) * j],
                 &mut self.out,
             );
-            self.keep_arms(l, r, j);
             self.limit_turns(layout, r, ctx.period_s);
             self.filter_output(ctx, out_g);
             return;
@@ -800,32 +822,10 @@ impl BodySlot {
         self.filter_output(ctx, out_g);
     }
 
-    /// Keeps each wrist of [`BodySlot::out`] within `ARM_SLACK_M` of record `r`'s, before
-    /// the turn limit (an elbow the IK swings round is slowed like any other turn; a
-    /// slowed turn may leave a wrist behind for a few frames): the action stays the
-    /// action.
-    fn keep_arms(&mut self, l: &V2Layout, r: usize, j: usize) {
-        use crate::style::rotations::arms::{ARM_SLACK_M, keep_arm};
-        let rec = &self.rec_joints[r * j..(r + 1) * j];
-        for (p, o) in self.arm_positions.iter_mut().zip(&self.out) {
-            *p = o.position;
-        }
-        let mut moved = false;
-        for arm in &l.arms {
-            let reach = rec[arm.ankle].position - rec[arm.hip].position;
-            moved |= keep_arm(&mut self.arm_positions, arm, reach, ARM_SLACK_M);
-        }
-        if moved {
-            for (o, p) in self.out.iter_mut().zip(&self.arm_positions) {
-                o.position = *p;
-            }
-        }
-    }
-
     /// Slows the style's change of each bone's turn in [`BodySlot::out`] against record
     /// `r` (the same sample unstyled) to [`MAX_STYLE_TURN_RAD_S`] for an output period
     /// of `period_s` seconds (engine v2; the other modes reproduce the offline transfer).
-    fn limit_turns(&mut self, layout: &Layout, r: usize, period_s: f64) {
+    fn limit_turns(&mut self, layout: &Layout<E>, r: usize, period_s: f64) {
         let j = layout.joints();
         let joints = layout.skeleton.joints();
         self.turns_limited += self.turn_limit.apply(
@@ -838,7 +838,7 @@ impl BodySlot {
     }
 
     /// The optional One Euro filter on the output.
-    fn filter_output(&mut self, ctx: &OutputContext<'_>, out_g: u64) {
+    fn filter_output(&mut self, ctx: &OutputContext<'_, E>, out_g: u64) {
         if let Some(p) = ctx.filter {
             let dt = match self.last_out_g {
                 Some(prev) if out_g > prev => (out_g - prev) as f64 * ctx.period_s,
@@ -851,7 +851,7 @@ impl BodySlot {
 
     /// The body-local displacement the style causes at tap offset `o`, per joint, into
     /// `self.delta`.
-    fn displacements(&mut self, ctx: &mut OutputContext<'_>, o: usize, plan: &[Follow]) {
+    fn displacements(&mut self, ctx: &mut OutputContext<'_, E>, o: usize, plan: &[Follow]) {
         let layout = ctx.layout;
         let e = ctx.effects;
         let bins = e.bins();
@@ -975,19 +975,12 @@ impl BodySlot {
 }
 
 /// The pelvis height of one body-local pose: its SpineBase's, else the hips' mean.
-fn pelvis_height(layout: &Layout, local: &[DVec3]) -> f64 {
+fn pelvis_height<E: BodyEngine>(layout: &Layout<E>, local: &[DVec3]) -> f64 {
     match (layout.spine_base, layout.hip_left, layout.hip_right) {
         (Some(p), _, _) => local[p].y,
         (None, Some(l), Some(r)) => 0.5 * (local[l].y + local[r].y),
         _ => 0.0,
     }
-}
-
-/// Pushes `v` into a full ring, keeping its lagged sums in step.
-pub(super) fn push_sample(ring: &mut Ring, lag: &mut LagSums, v: f64) {
-    let (older, newer) = ring.as_slices();
-    lag.push(older, newer, v);
-    ring.push_overwrite(v);
 }
 
 fn one_hot(i: usize) -> [f64; 3] {
@@ -1000,13 +993,15 @@ fn one_hot(i: usize) -> [f64; 3] {
 mod tests {
     use super::*;
     use crate::formats::{ReadOptions, read_clip};
+    use crate::style::v2::live::track::V2Track;
     use std::path::Path;
 
     /// The class the slot settles on for every frame of `clip`, fed in order (2 s
     /// windows at the clip's rate).
     fn live_class(clip: &crate::skeleton::Clip, fresh: impl Fn(&mut Body)) -> BodyClass {
         let n = (2.0 * clip.rate_hz).round() as usize;
-        let layout = Layout::new(clip.skeleton.clone(), n, 0, clip.rate_hz, n / 2 + 1);
+        let layout: Layout<V2Track> =
+            Layout::new(clip.skeleton.clone(), n, 0, clip.rate_hz, n / 2 + 1);
         let mut slot = BodySlot::new(&layout);
         let thresholds = ClassThresholds::default();
         for (g, frame) in clip.frames.iter().enumerate() {

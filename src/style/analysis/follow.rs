@@ -1,5 +1,5 @@
 //! How joints that are not transformed themselves move, in the offline transfer
-//! (`style::transfer`) and the stream (`style::stream`) alike: a joint between styled
+//! (`style::positional::transfer`) and the stream (`style::stream`) alike: a joint between styled
 //! joints moves by the mean displacement of its nearest styled ancestor and nearest
 //! styled descendants, a leaf follows its nearest styled ancestor rigidly, and joints
 //! above the pelvis (a BVH `joint_Root`) or with nothing styled around them stay.

@@ -5,8 +5,8 @@
 //! `m · m² / (m² + var)` (`m`, `var`: mean and variance over the pairs), so that a change
 //! the pairs disagree on fades.
 
-use super::model::{ClipDescriptor, RotationModel};
-use super::pose::{exp, log};
+use crate::style::v2::model::{ClipDescriptor, RotationModel};
+use crate::style::v2::pose::{exp, log};
 use glam::{DQuat, DVec3};
 
 /// The most a bin's amplitude may grow or shrink by: |ℓ| ≤ ln 4.

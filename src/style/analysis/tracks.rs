@@ -233,14 +233,14 @@ impl LocalTracks {
         }
     }
 
-    /// Classifies the motion as upper-, lower- or whole-body (see `style::classes`), from
+    /// Classifies the motion as upper-, lower- or whole-body (see `style::analysis::classes`), from
     /// the joints the tracker tracked ([`LocalTracks::tracked`]).
     pub fn classify(
         &self,
-        t: &super::classes::ClassThresholds,
-    ) -> Option<super::classes::Classification> {
+        t: &crate::style::analysis::classes::ClassThresholds,
+    ) -> Option<crate::style::analysis::classes::Classification> {
         let joints = self.joints();
-        super::classes::classify_samples(
+        crate::style::analysis::classes::classify_samples(
             self.len,
             |k, axis, i| {
                 let j = self
