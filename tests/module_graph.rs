@@ -1,8 +1,11 @@
-//! The layers of DESIGN.md import one way: reads `src/`, builds the graph of the crate's
-//! top-level modules (`skeleton`, `formats`, `sink`, ...) from the `crate::…` paths of
-//! each file (and the `super::…` paths that climb out of a top-level module), with the
-//! `#[cfg(test)]` modules aside, and fails on a cycle, naming the files whose imports
-//! close it. Comments and doc links do not count: only code.
+//! The layers of DESIGN.md import one way, and so do the files inside them: reads `src/`,
+//! builds the graph of the crate's top-level modules (`skeleton`, `formats`, `sink`, ...)
+//! from the `crate::…` paths of each file (and the `super::…` paths that climb out of a
+//! top-level module), and the graph of its files from every `crate::`, `super::`, `self::`
+//! and child-module path (a path lands in the file of its longest module prefix, through
+//! `pub use` re-exports, which are no edges of their own), with the `#[cfg(test)]` modules
+//! aside; fails on a cycle in either, naming the files whose imports close it. Comments
+//! and doc links do not count: only code.
 
 mod source_support;
 
@@ -234,4 +237,280 @@ fn a_cycle_is_found_and_named() {
     assert!(report.contains("a -> b: src/a/x.rs:1"), "{report}");
     assert!(report.contains("b -> a: src/b/mod.rs:1"), "{report}");
     assert!(!report.contains("skeleton"), "{report}");
+}
+
+/// Every path of a `use` tree or expression starting at `i` (a segment), each as its
+/// segments (`a::{b, c::d}` -> `[a, b]`, `[a, c, d]`; a glob or `self` in a group ends
+/// its path at the module before it), and the index past the tree.
+fn path_tree(chars: &[char], mut i: usize) -> (Vec<Vec<String>>, usize) {
+    while i < chars.len() && chars[i].is_whitespace() {
+        i += 1;
+    }
+    if chars.get(i) == Some(&'{') {
+        let close = source_support::matching_brace(chars, i);
+        let mut out = Vec::new();
+        let mut depth = 0;
+        let mut item = i + 1;
+        for j in i + 1..=close {
+            match chars[j] {
+                '{' => depth += 1,
+                '}' if depth > 0 => depth -= 1,
+                ',' | '}' if depth == 0 => {
+                    if chars[item..j].iter().any(|c| is_ident(*c)) {
+                        out.extend(path_tree(chars, item).0);
+                    }
+                    item = j + 1;
+                }
+                _ => {}
+            }
+        }
+        return (out, close + 1);
+    }
+    let (name, end) = ident_at(chars, i);
+    if name.is_empty() || name == "self" {
+        return (vec![Vec::new()], end.max(i + 1));
+    }
+    match path_sep(chars, end) {
+        Some(next) => {
+            let (paths, after) = path_tree(chars, next);
+            let paths = paths
+                .into_iter()
+                .map(|mut p| {
+                    p.insert(0, name.clone());
+                    p
+                })
+                .collect();
+            (paths, after)
+        }
+        None => (vec![vec![name]], end),
+    }
+}
+
+/// True when the path at `i` is the tree of a `pub use` (any `pub(…)` too): a module's
+/// facade, which re-exports and imports nothing itself.
+fn is_reexport(chars: &[char], i: usize) -> bool {
+    let before: String = chars[..i].iter().rev().take(40).collect::<String>();
+    let before: String = before.chars().rev().collect();
+    let words: Vec<&str> = before
+        .split(|c: char| !is_ident(c))
+        .filter(|w| !w.is_empty())
+        .collect();
+    let n = words.len();
+    n >= 2
+        && words[n - 1] == "use"
+        && (words[n - 2] == "pub"
+            || (n >= 3 && words[n - 3] == "pub" && before.trim_end().ends_with("use")))
+}
+
+/// A file's paths from the crate root, each with its line and whether it is a `pub use`.
+fn crate_paths(
+    file: &SourceFile,
+    modules: &BTreeSet<Vec<String>>,
+) -> Vec<(Vec<String>, usize, bool)> {
+    let chars: Vec<char> = file.code.chars().collect();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < chars.len() {
+        let starts_word = i == 0 || !(is_ident(chars[i - 1]) || matches!(chars[i - 1], '$' | ':'));
+        if !starts_word || !is_ident(chars[i]) {
+            i += 1;
+            continue;
+        }
+        let (word, end) = ident_at(&chars, i);
+        let Some(next) = path_sep(&chars, end) else {
+            i = end;
+            continue;
+        };
+        let mut child = file.module.clone();
+        child.push(word.clone());
+        let (base, from) = match word.as_str() {
+            "crate" => (Some(Vec::new()), next),
+            "self" => (Some(file.module.clone()), next),
+            "super" => {
+                let (mut up, mut at) = (1, next);
+                while let (w, e) = ident_at(&chars, at)
+                    && w == "super"
+                    && let Some(n) = path_sep(&chars, e)
+                {
+                    up += 1;
+                    at = n;
+                }
+                let keep = file.module.len().checked_sub(up);
+                (keep.map(|k| file.module[..k].to_vec()), at)
+            }
+            _ if modules.contains(&child) => (Some(file.module.clone()), i),
+            _ => (None, next),
+        };
+        let Some(base) = base else {
+            i = end;
+            continue;
+        };
+        let (tails, after) = path_tree(&chars, from);
+        let line = source_support::line_of(&chars, i);
+        let facade = is_reexport(&chars, i);
+        for tail in tails {
+            let mut path = base.clone();
+            path.extend(tail);
+            out.push((path, line, facade));
+        }
+        i = after.max(end);
+    }
+    out
+}
+
+/// The file a crate path lands in: the longest prefix of it that is a file's module,
+/// followed through that module's re-exports (`pub use`) of the next name.
+fn landing(
+    modules: &BTreeSet<Vec<String>>,
+    reexports: &BTreeMap<Vec<String>, BTreeMap<String, Vec<String>>>,
+    path: &[String],
+) -> Option<Vec<String>> {
+    let mut path = path.to_vec();
+    for _ in 0..8 {
+        let n = (0..=path.len())
+            .rev()
+            .find(|&n| modules.contains(&path[..n]))?;
+        let module = path[..n].to_vec();
+        let target = path
+            .get(n)
+            .and_then(|name| reexports.get(&module)?.get(name));
+        match target {
+            Some(t) if !t.starts_with(&path[..=n]) => {
+                let mut next = t.clone();
+                next.extend_from_slice(&path[n + 1..]);
+                path = next;
+            }
+            _ => return Some(module),
+        }
+    }
+    None
+}
+
+/// Every edge of the graph of the crate's files, each file named by its module path
+/// joined with `::` (`lib` for the crate root). A `pub use` is no edge of its own: a path
+/// through it lands in the file it re-exports from.
+fn file_edges(files: &[SourceFile]) -> Vec<Edge> {
+    let modules: BTreeSet<Vec<String>> = files.iter().map(|f| f.module.clone()).collect();
+    let paths: Vec<_> = files.iter().map(|f| crate_paths(f, &modules)).collect();
+    let mut reexports: BTreeMap<Vec<String>, BTreeMap<String, Vec<String>>> = BTreeMap::new();
+    for (f, ps) in files.iter().zip(&paths) {
+        for (p, _, facade) in ps {
+            if let (true, Some(last)) = (*facade, p.last()) {
+                reexports
+                    .entry(f.module.clone())
+                    .or_default()
+                    .insert(last.clone(), p.clone());
+            }
+        }
+    }
+    let name = |m: &[String]| {
+        if m.is_empty() {
+            "lib".to_string()
+        } else {
+            m.join("::")
+        }
+    };
+    let mut edges = Vec::new();
+    for (f, ps) in files.iter().zip(&paths) {
+        for (p, line, facade) in ps {
+            if *facade {
+                continue;
+            }
+            if let Some(to) = landing(&modules, &reexports, p)
+                && to != f.module
+            {
+                edges.push(Edge {
+                    from: name(&f.module),
+                    to: name(&to),
+                    at: format!("{}:{line}", f.path),
+                });
+            }
+        }
+    }
+    edges.sort();
+    edges.dedup();
+    edges
+}
+
+/// Top-level modules whose files still import in a circle, owned by another change in
+/// flight (issue 25: `monitor/` and `sink/` are being reworked beside this one). Their
+/// circles are printed, not failed; an entry whose circles are gone fails, so that it is
+/// taken off.
+const FILE_CYCLES_PENDING: &[&str] = &["monitor", "sink"];
+
+#[test]
+fn files_import_one_way() {
+    let files = library_files();
+    let edges = file_edges(&files);
+    assert!(
+        edges
+            .iter()
+            .any(|e| e.from == "style::positional::transfer" && e.to == "style::analysis::spectrum"),
+        "no style::positional::transfer -> style::analysis::spectrum edge: the reader is broken"
+    );
+    let top = |m: &str| m.split("::").next().unwrap_or(m).to_string();
+    let pending = |comp: &[String]| {
+        comp.iter()
+            .all(|m| FILE_CYCLES_PENDING.contains(&top(m).as_str()))
+    };
+    let (waiting, failing): (Vec<Edge>, Vec<Edge>) = {
+        let comps = cyclic_components(&edges);
+        let in_pending = |e: &Edge| {
+            comps
+                .iter()
+                .any(|c| pending(c) && c.contains(&e.from) && c.contains(&e.to))
+        };
+        edges.iter().cloned().partition(in_pending)
+    };
+    let report = cycle_report(&failing);
+    assert!(report.is_empty(), "file cycles in src/:\n{report}");
+    let waiting_report = cycle_report(&waiting);
+    if !waiting_report.is_empty() {
+        eprintln!("file cycles still pending ({FILE_CYCLES_PENDING:?}):\n{waiting_report}");
+    }
+    for m in FILE_CYCLES_PENDING {
+        assert!(
+            waiting_report.contains(&format!("cycle among {m}")),
+            "{m}'s files import one way now: take it off FILE_CYCLES_PENDING"
+        );
+    }
+}
+
+/// The file checker itself: two files of one folder that use each other's items are a
+/// cycle, named by file; a `pub use` facade is no edge, and a path through it lands in
+/// the file it re-exports from.
+#[test]
+fn a_file_cycle_is_found_through_a_facade() {
+    let file = |path: &str, module: &[&str], text: &str| SourceFile {
+        path: path.to_string(),
+        module: module.iter().map(|m| m.to_string()).collect(),
+        code: source_support::strip_test_items(&source_support::blank_comments_and_literals(text)),
+    };
+    let files = [
+        file(
+            "src/a/mod.rs",
+            &["a"],
+            "pub mod x;\npub mod y;\npub use x::Thing;\npub struct Base;",
+        ),
+        file(
+            "src/a/x.rs",
+            &["a", "x"],
+            "use super::{Base, y::Other};\npub struct Thing;",
+        ),
+        file(
+            "src/a/y.rs",
+            &["a", "y"],
+            "pub struct Other;\nfn f() { crate::a::Thing; }",
+        ),
+    ];
+    let edges = file_edges(&files);
+    let pairs: Vec<(&str, &str)> = edges
+        .iter()
+        .map(|e| (e.from.as_str(), e.to.as_str()))
+        .collect();
+    assert_eq!(pairs, [("a::x", "a"), ("a::x", "a::y"), ("a::y", "a::x")]);
+    let report = cycle_report(&edges);
+    assert!(report.contains("cycle among a::x, a::y"), "{report}");
+    assert!(report.contains("a::y -> a::x: src/a/y.rs:2"), "{report}");
+    assert!(!report.contains("cycle among a,"), "{report}");
 }

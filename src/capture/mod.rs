@@ -9,12 +9,14 @@ pub mod kinect;
 pub mod nite;
 #[cfg(feature = "kinect")]
 pub mod nite_abi;
+pub mod open;
 #[cfg(feature = "kinect")]
 pub mod openni;
 pub mod osc_in;
 pub mod replay;
 
 use crate::skeleton::{Frame, Skeleton, TrackingState};
+pub use open::{open_live_source, open_source};
 use std::collections::VecDeque;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -189,48 +191,4 @@ impl CaptureConfig {
         }
         Ok(())
     }
-}
-
-/// Opens a live source: `kinect` (OpenNI2 + NiTE2) or `osc:PORT` (another tracker's OSC
-/// output). `None` when `spec` names neither.
-pub fn open_live_source(
-    spec: &str,
-    capture: &CaptureConfig,
-) -> Option<Result<Box<dyn Source>, CaptureError>> {
-    let spec = spec.trim();
-    if spec == "kinect" {
-        return Some(kinect::KinectSource::open(capture).map(|s| Box::new(s) as Box<dyn Source>));
-    }
-    let port = spec.strip_prefix("osc:")?;
-    Some(
-        port.parse::<u16>()
-            .ok()
-            .filter(|&p| p != 0)
-            .ok_or_else(|| {
-                CaptureError::Config(format!(
-                    "osc:{port}: expected a UDP port number (1..65535), e.g. osc:7110"
-                ))
-            })
-            .and_then(|port| osc_in::OscSource::bind(port, capture))
-            .map(|s| Box::new(s) as Box<dyn Source>),
-    )
-}
-
-/// Opens the source named by `spec`: `kinect`, `osc:PORT`, or a motion file path
-/// (replayed with `replay`).
-pub fn open_source(
-    spec: &str,
-    replay: replay::ReplayOptions,
-    read: &crate::formats::ReadOptions,
-    capture: &CaptureConfig,
-) -> Result<Box<dyn Source>, CaptureError> {
-    if let Some(live) = open_live_source(spec, capture) {
-        return live;
-    }
-    let path = crate::settings::resolve_data_path(spec.trim());
-    let (clip, report) = crate::formats::read_clip(&path, read)?;
-    for w in &report.warnings {
-        tracing::warn!("{w}");
-    }
-    Ok(Box::new(replay::ReplaySource::new(clip, replay)?))
 }

@@ -2,9 +2,7 @@
 //! page, generated from the command line's own definition (clap_complete, clap_mangen),
 //! so they never disagree with `--help`.
 
-use super::Cli;
 use anyhow::Context;
-use clap::CommandFactory;
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -36,17 +34,16 @@ pub struct ManArgs {
     pub dir: Option<PathBuf>,
 }
 
-/// Writes the completion script for `args.shell` to stdout.
-pub fn completions(args: CompletionsArgs) -> anyhow::Result<()> {
-    let mut cmd = Cli::command();
+/// Writes the completion script of `cmd` (the whole command line, `Cli::command()`) for
+/// `args.shell` to stdout.
+pub fn completions(args: CompletionsArgs, mut cmd: clap::Command) -> anyhow::Result<()> {
     let mut out = std::io::stdout().lock();
     clap_complete::generate(args.shell, &mut cmd, "moodcast", &mut out);
     out.flush().context("writing the completions to stdout")
 }
 
-/// Writes the manual page(s).
-pub fn man(args: ManArgs) -> anyhow::Result<()> {
-    let cmd = Cli::command();
+/// Writes the manual page(s) of `cmd` (the whole command line, `Cli::command()`).
+pub fn man(args: ManArgs, cmd: clap::Command) -> anyhow::Result<()> {
     match args.dir {
         Some(dir) => {
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
