@@ -6,158 +6,26 @@
 use crate::post::bones::BoneRestorer;
 use crate::post::one_euro::{OneEuroBody, OneEuroParams};
 use crate::skeleton::{
-    Body, BodyFrame, BodyTransform, Joint, KINECT_JOINT_COUNT, KinectJoint, Skeleton, TrackingState,
+    Body, BodyFrame, BodyTransform, Joint, KINECT_JOINT_COUNT, KinectJoint, TrackingState,
 };
 use crate::style::analysis::classes::{
     BodyClass, ClassThresholds, LOWER_JOINTS, UPPER_JOINTS, classify_energies, classify_samples,
 };
 use crate::style::analysis::follow::Follow;
-use crate::style::live::derive::Derivations;
+pub use crate::style::live::engine::{BodyEngine, TapTools};
+use crate::style::live::layout::classify_every;
+pub use crate::style::live::layout::{CLASS_MEMORY_S, ChannelRef, Layout};
 use crate::style::live::predict::{
-    AR_ORDER, LagSums, PREDICTOR_REFIT, Ring, SharedPredictor, at, push_sample,
+    LagSums, PREDICTOR_REFIT, Ring, SharedPredictor, at, push_sample,
 };
 use crate::style::live::tap_kernel::KernelTools;
 use crate::style::live::turn_limit::{MAX_STYLE_TURN_RAD_S, TurnLimit};
-use crate::style::live::window::{WindowPlan, WindowScratch, sum4};
-use crate::style::model::{Axis, body_size_m};
-use crate::style::positional::transfer::{TransferMode, is_root_trajectory};
+use crate::style::live::window::{WindowPlan, WindowScratch};
+use crate::style::model::body_size_m;
+use crate::style::positional::transfer::TransferMode;
 use crate::style::stream::effects::Effects;
 use glam::DVec3;
 use ringbuf::traits::{Consumer, RingBuffer};
-
-/// How long a body's class detection remembers, seconds: the time constant of the running
-/// mean of its windows' motion energies.
-pub const CLASS_MEMORY_S: f64 = 10.0;
-
-/// Samples between class detections: a quarter window.
-fn classify_every(n: usize) -> usize {
-    (n / 4).max(1)
-}
-
-/// One channel: a skeleton joint's coordinate on one axis of the body-local frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ChannelRef {
-    /// Joint index in the skeleton.
-    pub joint: usize,
-    /// The joint's Kinect v2 twin (what the model knows it as).
-    pub kinect: KinectJoint,
-    /// The axis.
-    pub axis: Axis,
-}
-
-/// What the output tap works with, shared by the stage's bodies: the window plan, its
-/// buffers and the tap kernels' transform (`None`: the window is transformed per frame).
-pub struct TapTools<'a> {
-    pub plan: &'a WindowPlan,
-    pub scratch: &'a mut WindowScratch,
-    pub kernels: Option<&'a mut KernelTools>,
-}
-
-/// The per-body part of an engine that a slot carries beside the machinery (engine v2's
-/// `style::v2::live::track::V2Track`): it sees every record the slot keeps (grid sample,
-/// held and derived joints, in world coordinates) and styles the output from them. The
-/// machinery names no engine; the stage picks the one it runs. The positional modes run
-/// without one, on the slot's own channel rings ([`BodySlot::output`]).
-pub trait BodyEngine {
-    /// What the engines of every slot share, made once by the stage.
-    type Layout;
-    /// A free engine for one slot.
-    fn new(layout: &Self::Layout) -> Self;
-    /// Takes in the body's newest record (`start`: the body starts afresh). True when the
-    /// engine started afresh on its own (the body's bone lengths jumped).
-    fn push(&mut self, layout: &Self::Layout, record: &[Joint], start: bool) -> bool;
-    /// The styled output of `record`, the sample `o` before the newest, into `out` (the
-    /// slot then limits its turns and filters it).
-    fn output(
-        &mut self,
-        layout: &Self::Layout,
-        tools: TapTools<'_>,
-        o: usize,
-        record: &[Joint],
-        out: &mut [Joint],
-    );
-    /// Forgets the body: the slot is freed.
-    fn release(&mut self);
-}
-
-/// What the stage knows about the skeleton and the window, shared by every slot; `E` is
-/// the engine the slots carry.
-pub struct Layout<E: BodyEngine> {
-    pub skeleton: std::sync::Arc<Skeleton>,
-    /// The channels, in the order of the library's tables.
-    pub channels: Vec<ChannelRef>,
-    /// Channel of (Kinect joint, axis): `kinect_channel[k * 3 + axis]`.
-    pub kinect_channel: Vec<Option<usize>>,
-    /// Window length, samples.
-    pub n: usize,
-    /// Bins of the analysis transform.
-    pub bins: usize,
-    /// Algorithmic delay, samples.
-    pub d: usize,
-    /// Class detections a body's running energy mean spans ([`CLASS_MEMORY_S`]).
-    pub class_memory_evaluations: f64,
-    /// Skeleton joints in parent-first order.
-    pub order: Vec<usize>,
-    pub spine_base: Option<usize>,
-    pub hip_left: Option<usize>,
-    pub hip_right: Option<usize>,
-    /// Stand-ins for the joints a source does not track ([`crate::style::live::derive`]).
-    pub derivations: Derivations,
-    /// The engines' shared layout when the stage runs one (engine v2; then `channels` is
-    /// empty: the positional rings are not kept).
-    pub engine: Option<std::sync::Arc<E::Layout>>,
-}
-
-impl<E: BodyEngine> Layout<E> {
-    /// The layout of `skeleton` for windows of `n` samples and a delay of `d`.
-    pub fn new(
-        skeleton: std::sync::Arc<Skeleton>,
-        n: usize,
-        d: usize,
-        rate_hz: f64,
-        bins: usize,
-    ) -> Layout<E> {
-        let mut channels = Vec::new();
-        let mut kinect_channel = vec![None; crate::skeleton::KINECT_JOINT_COUNT * 3];
-        for j in 0..skeleton.len() {
-            let Some(k) = skeleton.joints()[j].kinect else {
-                continue;
-            };
-            for axis in Axis::ALL {
-                if is_root_trajectory(k, axis) {
-                    continue;
-                }
-                kinect_channel[k.index() * 3 + axis.index()] = Some(channels.len());
-                channels.push(ChannelRef {
-                    joint: j,
-                    kinect: k,
-                    axis,
-                });
-            }
-        }
-        Layout {
-            order: skeleton.order().to_vec(),
-            spine_base: skeleton.kinect_index(KinectJoint::SpineBase),
-            hip_left: skeleton.kinect_index(KinectJoint::HipLeft),
-            hip_right: skeleton.kinect_index(KinectJoint::HipRight),
-            derivations: Derivations::of(&skeleton),
-            skeleton,
-            channels,
-            kinect_channel,
-            n,
-            bins,
-            d,
-            class_memory_evaluations: (CLASS_MEMORY_S * rate_hz / classify_every(n) as f64)
-                .max(1.0),
-            engine: None,
-        }
-    }
-
-    /// Joints per body.
-    pub fn joints(&self) -> usize {
-        self.skeleton.len()
-    }
-}
 
 /// Why a body could not be taken in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -234,12 +102,12 @@ pub struct BodySlot<E: BodyEngine> {
     /// The frame being taken in, its stand-ins made.
     derived_joints: Vec<Joint>,
     samples: usize,
-    rings: Vec<Ring>,
-    lags: Vec<LagSums>,
+    pub(crate) rings: Vec<Ring>,
+    pub(crate) lags: Vec<LagSums>,
     lag_refresh: usize,
-    predictor: SharedPredictor,
+    pub(crate) predictor: SharedPredictor,
     /// Samples since the predictor was fitted.
-    since_fit: usize,
+    pub(crate) since_fit: usize,
     pelvis_ring: Ring,
     rec_joints: Vec<Joint>,
     rec_local: Vec<DVec3>,
@@ -255,7 +123,7 @@ pub struct BodySlot<E: BodyEngine> {
     cur_local: Vec<DVec3>,
     cur_joints: Vec<Joint>,
     last_frame: Option<BodyFrame>,
-    class_w: [f64; 3],
+    pub(crate) class_w: [f64; 3],
     class_from: [f64; 3],
     class_target: usize,
     class_progress: f64,
@@ -279,11 +147,11 @@ pub struct BodySlot<E: BodyEngine> {
     last_out_g: Option<u64>,
     /// The output joints of the last [`BodySlot::output`].
     pub out: Vec<Joint>,
-    delta: Vec<DVec3>,
+    pub(crate) delta: Vec<DVec3>,
     /// One channel's mixture of class tables, `bins` values.
-    row: Vec<f32>,
+    pub(crate) row: Vec<f32>,
     /// One channel's per-bin displacement contributions, `bins` values, metres.
-    contrib: Vec<f32>,
+    pub(crate) contrib: Vec<f32>,
     /// The body's engine state (when the stage runs an engine: engine v2).
     pub engine: Option<E>,
     /// Times the engine started afresh in the last ingest (bone lengths jumped).
@@ -847,130 +715,6 @@ impl<E: BodyEngine> BodySlot<E> {
             self.filter.filter_joints(&mut self.out, dt, p);
         }
         self.last_out_g = Some(out_g);
-    }
-
-    /// The body-local displacement the style causes at tap offset `o`, per joint, into
-    /// `self.delta`.
-    fn displacements(&mut self, ctx: &mut OutputContext<'_, E>, o: usize, plan: &[Follow]) {
-        let layout = ctx.layout;
-        let e = ctx.effects;
-        let bins = e.bins();
-        let wplan = ctx.plan;
-        let size = match ctx.mode {
-            TransferMode::Thesis => 1.0,
-            _ => self.size_m().unwrap_or(ctx.fallback_size_m),
-        };
-        // The classes in effect for this body and their weights.
-        let mut classes = [(0usize, 0.0f64); 3];
-        let mut nc = 0;
-        for (c, &w) in self.class_w.iter().enumerate() {
-            if w > 0.0 {
-                classes[nc] = (c, w);
-                nc += 1;
-            }
-        }
-        let classes = &classes[..nc];
-        // One table when steady, else the body's mixture of classes per channel.
-        let single = (classes.len() == 1).then(|| classes[0].0);
-        let tables = if ctx.mode == TransferMode::Ratio {
-            &e.gain
-        } else {
-            &e.add
-        };
-        self.delta.fill(DVec3::ZERO);
-        if wplan.predicted(o) > 0 && self.since_fit >= PREDICTOR_REFIT {
-            // One predictor for the body, from the channels the style changes, refitted
-            // every PREDICTOR_REFIT samples (the rhythm changes slowly).
-            self.since_fit = 0;
-            self.predictor.clear();
-            let mut r = [0.0; AR_ORDER + 1];
-            for (c, ch) in layout.channels.iter().enumerate() {
-                if e.live[c] && plan[ch.joint] == Follow::Styled {
-                    let (older, newer) = self.rings[c].as_slices();
-                    self.lags[c].autocorrelation(older, newer, &mut r);
-                    self.predictor.add(&r);
-                }
-            }
-            self.predictor.solve();
-        }
-        for (c, ch) in layout.channels.iter().enumerate() {
-            if !e.live[c] || plan[ch.joint] != Follow::Styled {
-                continue;
-            }
-            let (older, newer) = self.rings[c].as_slices();
-            let Ok(mean) = wplan.analyse(older, newer, o, &self.predictor, ctx.scratch) else {
-                continue;
-            };
-            wplan.project(o, ctx.scratch);
-            let (inv_amplitude, at_tap) = (&ctx.scratch.inv_amplitude, &ctx.scratch.at_tap);
-            let row = c * bins..(c + 1) * bins;
-            let table: &[f32] = match single {
-                Some(cls) => &tables[cls][row.clone()],
-                None => {
-                    self.row.fill(0.0);
-                    for &(cls, w) in classes {
-                        for (acc, v) in self.row.iter_mut().zip(&tables[cls][row.clone()]) {
-                            *acc += w as f32 * v;
-                        }
-                    }
-                    &self.row
-                }
-            };
-            // Per-bin contributions into a buffer (loops without branches, which the
-            // compiler vectorises), then one sum.
-            let contrib = &mut self.contrib[..bins];
-            match ctx.mode {
-                TransferMode::Ratio => {
-                    for ((c, g), p) in contrib.iter_mut().zip(table).zip(at_tap) {
-                        *c = (g - 1.0) * p;
-                    }
-                }
-                TransferMode::V2 | TransferMode::Positions | TransferMode::Thesis => {
-                    // g − 1 = (R' − R)/R = s·add/R, at least −1 where the default mode
-                    // clamps R' at 0, at most max_gain − 1; 0 where the bin has no phase
-                    // (inverse amplitude 0).
-                    let lo = if ctx.mode != TransferMode::Thesis {
-                        -1.0
-                    } else {
-                        f32::NEG_INFINITY
-                    };
-                    let hi = (ctx.max_gain - 1.0) as f32;
-                    let size32 = size as f32;
-                    for (((c, &add), &inv), &p) in
-                        contrib.iter_mut().zip(table).zip(inv_amplitude).zip(at_tap)
-                    {
-                        *c = (size32 * add * inv).max(lo).min(hi) * p;
-                    }
-                    // A bin without a phase (a perfectly still window, as when a body
-                    // has just appeared and its window holds its first sample) is left
-                    // alone: offline would add a cosine of phase 0 there, which in a
-                    // sliding window is no motion at all but a fixed offset pattern.
-                }
-            }
-            contrib[0] = 0.0;
-            let d_ac = sum4(contrib) as f64;
-            let mut d_mean = 0.0;
-            for &(cls, w) in classes {
-                d_mean += w * match ctx.mode {
-                    TransferMode::Thesis => {
-                        let dm = e.dc_magnitude[cls][c];
-                        let sign = if mean < 0.0 { -1.0 } else { 1.0 };
-                        sign * (mean.abs() + dm) - mean
-                    }
-                    _ => size * e.mean[cls][c],
-                };
-            }
-            self.delta[ch.joint][ch.axis.index()] = d_ac + d_mean;
-        }
-        for (i, f) in plan.iter().enumerate() {
-            if let Follow::Mean(from) = f {
-                let mut s = DVec3::ZERO;
-                for &a in from {
-                    s += self.delta[a];
-                }
-                self.delta[i] = s / from.len() as f64;
-            }
-        }
     }
 }
 

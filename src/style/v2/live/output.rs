@@ -3,7 +3,7 @@
 //! the performer's (the action kept), feet held in their contacts.
 
 use crate::skeleton::Joint;
-use crate::style::live::body::{BodyEngine, TapTools};
+use crate::style::live::engine::{BodyEngine, TapTools};
 use crate::style::live::predict::{AR_ORDER, PREDICTOR_REFIT, at};
 use crate::style::live::tap_kernel::{KernelTools, apply_folded, fold_window};
 use crate::style::live::window::{WindowPlan, WindowScratch, dot4, sum4};
