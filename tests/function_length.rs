@@ -1,7 +1,9 @@
 //! No function of `src/` over [`MAX_LINES`] lines (the `#[cfg(test)]` modules aside): a
 //! long function hides its steps; name them. Counts the lines from the `fn` keyword to the
 //! closing brace, both included (doc comments and attributes not counted; closures and
-//! nested functions count in the function that holds them).
+//! nested functions count in the function that holds them). And no file of `src/` whose
+//! code before its tests runs past [`MAX_FILE_LINES`] lines: a file that long holds more
+//! than one thing; split it.
 
 mod source_support;
 
@@ -9,6 +11,15 @@ use source_support::{SourceFile, library_files, line_of, matching_brace};
 
 /// The longest a function of `src/` may be, lines.
 const MAX_LINES: usize = 150;
+
+/// The most lines a file of `src/` may have before its first `#[cfg(test)]` item (all of
+/// it without one).
+const MAX_FILE_LINES: usize = 800;
+
+/// Files over [`MAX_FILE_LINES`] that another change in flight is splitting (issue 25:
+/// `pipeline.rs` and `post/retarget.rs`); printed, not failed, and failed once they fit,
+/// so that they are taken off.
+const FILES_PENDING: &[&str] = &["src/pipeline.rs", "src/post/retarget.rs"];
 
 /// One function: its name, where it starts, how many lines it spans.
 #[derive(Debug, PartialEq)]
@@ -122,4 +133,44 @@ fn function_lengths_are_counted() {
     let expected: Vec<(String, usize)> =
         expected.iter().map(|&(n, l)| (n.to_string(), l)).collect();
     assert_eq!(found, expected);
+}
+
+/// The lines of `text` before its first line that starts a `#[cfg(test)]` item.
+fn code_lines(text: &str) -> usize {
+    text.lines()
+        .position(|l| l.starts_with("#[cfg(test)]"))
+        .unwrap_or_else(|| text.lines().count())
+}
+
+#[test]
+fn no_file_of_src_is_over_the_limit() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut over = Vec::new();
+    for f in library_files() {
+        let text = std::fs::read_to_string(root.join(&f.path)).unwrap();
+        let n = code_lines(&text);
+        let pending = FILES_PENDING.contains(&f.path.as_str());
+        if n > MAX_FILE_LINES && !pending {
+            over.push(format!("{}: {n} lines before its tests", f.path));
+        } else if pending {
+            assert!(
+                n > MAX_FILE_LINES,
+                "{} fits now ({n} lines): take it off FILES_PENDING",
+                f.path
+            );
+            eprintln!("{}: {n} lines before its tests (pending)", f.path);
+        }
+    }
+    assert!(
+        over.is_empty(),
+        "files over {MAX_FILE_LINES} lines of code:\n{}",
+        over.join("\n")
+    );
+}
+
+#[test]
+fn code_lines_stop_at_the_tests() {
+    assert_eq!(code_lines("a\nb\n#[cfg(test)]\nmod tests {}\n"), 2);
+    assert_eq!(code_lines("a\nb\n"), 2);
+    assert_eq!(code_lines("a\n    #[cfg(test)]\nb\n"), 3);
 }

@@ -17,6 +17,8 @@
 //! ([`StyleModel::resample`]): the whole clip offline (`style::positional::transfer::apply_channel`),
 //! the analysis window once per style while streaming (`style::stream::library`).
 
+mod json;
+
 use crate::skeleton::{Body, KINECT_JOINT_COUNT, KinectJoint, Skeleton};
 use crate::style::analysis::classes::BodyClass;
 use crate::style::analysis::spectrum::{SpectrumError, resample_onto_bins};
@@ -557,7 +559,8 @@ impl StyleModel {
             provenance,
         };
         let mut out = Vec::new();
-        let mut ser = serde_json::Serializer::with_formatter(&mut out, CompactArrays::default());
+        let mut ser =
+            serde_json::Serializer::with_formatter(&mut out, json::CompactArrays::default());
         // Serialising plain structs of strings and finite numbers into memory cannot fail.
         if file.serialize(&mut ser).is_err() {
             return String::new();
@@ -784,79 +787,6 @@ pub fn body_size_m<'a>(
         }
     }
     (count > 0).then(|| sum / count as f64)
-}
-
-// ---- JSON layout ----------------------------------------------------------------
-
-/// A serde_json formatter that indents objects and keeps arrays on one line: a model
-/// file stays readable (one line per channel array) and a few hundred KB, not megabytes.
-#[derive(Default)]
-struct CompactArrays {
-    indent: usize,
-    array_depth: usize,
-    object_has_value: Vec<bool>,
-}
-
-impl CompactArrays {
-    fn newline<W: ?Sized + std::io::Write>(&self, w: &mut W) -> std::io::Result<()> {
-        w.write_all(b"\n")?;
-        for _ in 0..self.indent {
-            w.write_all(b"  ")?;
-        }
-        Ok(())
-    }
-}
-
-impl serde_json::ser::Formatter for CompactArrays {
-    fn begin_array<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
-        self.array_depth += 1;
-        w.write_all(b"[")
-    }
-    fn end_array<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
-        self.array_depth -= 1;
-        w.write_all(b"]")
-    }
-    fn begin_array_value<W: ?Sized + std::io::Write>(
-        &mut self,
-        w: &mut W,
-        first: bool,
-    ) -> std::io::Result<()> {
-        if first { Ok(()) } else { w.write_all(b", ") }
-    }
-    fn end_array_value<W: ?Sized + std::io::Write>(&mut self, _w: &mut W) -> std::io::Result<()> {
-        Ok(())
-    }
-    fn begin_object<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
-        self.indent += 1;
-        self.object_has_value.push(false);
-        w.write_all(b"{")
-    }
-    fn end_object<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
-        self.indent -= 1;
-        if self.object_has_value.pop().unwrap_or(false) {
-            self.newline(w)?;
-        }
-        w.write_all(b"}")
-    }
-    fn begin_object_key<W: ?Sized + std::io::Write>(
-        &mut self,
-        w: &mut W,
-        first: bool,
-    ) -> std::io::Result<()> {
-        if let Some(v) = self.object_has_value.last_mut() {
-            *v = true;
-        }
-        if !first {
-            w.write_all(b",")?;
-        }
-        self.newline(w)
-    }
-    fn begin_object_value<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
-        w.write_all(b": ")
-    }
-    fn end_object_value<W: ?Sized + std::io::Write>(&mut self, _w: &mut W) -> std::io::Result<()> {
-        Ok(())
-    }
 }
 
 #[cfg(test)]
