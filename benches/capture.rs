@@ -15,53 +15,16 @@ use rosc::{OscMessage, OscPacket, OscType};
 use std::net::UdpSocket;
 use std::sync::atomic::AtomicBool;
 
+#[path = "../tests/osc_sender/mod.rs"]
+mod osc_sender;
+
 fn main() {
     divan::main();
 }
 
-const NAMES: [&str; 15] = [
-    "head",
-    "neck",
-    "torso",
-    "l_shoulder",
-    "l_elbow",
-    "l_hand",
-    "r_shoulder",
-    "r_elbow",
-    "r_hand",
-    "l_hip",
-    "l_knee",
-    "l_foot",
-    "r_hip",
-    "r_knee",
-    "r_foot",
-];
-
-fn osceleton_bundle() -> Vec<u8> {
-    let content = NAMES
-        .iter()
-        .enumerate()
-        .map(|(j, n)| {
-            OscPacket::Message(OscMessage {
-                addr: "/joint".into(),
-                args: vec![
-                    OscType::String((*n).into()),
-                    OscType::Int(1),
-                    OscType::Float(0.4 + 0.01 * j as f32),
-                    OscType::Float(0.5),
-                    OscType::Float(1.6),
-                ],
-            })
-        })
-        .collect();
-    rosc::encoder::encode(&OscPacket::Bundle(rosc::OscBundle {
-        timetag: rosc::OscTime {
-            seconds: 0,
-            fractional: 1,
-        },
-        content,
-    }))
-    .unwrap()
+/// One OSCeleton frame of user 1 (normalised coordinates).
+fn osceleton_frame() -> Vec<u8> {
+    osc_sender::osceleton_bundle(1, |j| [0.4 + 0.01 * j as f32, 0.5, 1.6])
 }
 
 #[divan::bench]
@@ -69,7 +32,7 @@ fn osceleton_bundle_to_frame(bencher: Bencher) {
     let mut source = OscSource::bind(0, &CaptureConfig::default()).unwrap();
     let to = source.local_addr();
     let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let bundle = osceleton_bundle();
+    let bundle = osceleton_frame();
     let stop = AtomicBool::new(false);
     let mut frame = Frame::default();
     // Two frames first: from then on every bundle completes a frame at once.

@@ -2,32 +2,16 @@
 //! `oscsendfile` (liblo-tools) and python-osc, speaking OSCeleton's and KinectV2-OSC's formats, and a
 //! flood of malformed datagrams.
 
+mod osc_sender;
 use moodcast::capture::osc_in::{OscEvent, OscSource};
 use moodcast::capture::{CaptureConfig, Source};
 use moodcast::skeleton::{Frame, KinectJoint, TrackingState};
+use osc_sender::OSCELETON_JOINTS;
 use std::net::UdpSocket;
 use std::process::Command;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
-
-const OSCELETON_JOINTS: [&str; 15] = [
-    "head",
-    "neck",
-    "torso",
-    "l_shoulder",
-    "l_elbow",
-    "l_hand",
-    "r_shoulder",
-    "r_elbow",
-    "r_hand",
-    "l_hip",
-    "l_knee",
-    "l_foot",
-    "r_hip",
-    "r_knee",
-    "r_foot",
-];
 
 fn bind() -> OscSource {
     OscSource::bind(0, &CaptureConfig::default()).expect("bind 127.0.0.1:0")

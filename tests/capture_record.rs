@@ -2,7 +2,9 @@
 //! SIGKILL in the middle of one.
 
 mod cli_support;
+mod osc_sender;
 use cli_support::{fails, free_port, moodcast};
+use osc_sender::osceleton_bundle;
 
 #[cfg(feature = "kinect")]
 mod nite_double;
@@ -57,48 +59,10 @@ fn wait_for(rx: &mpsc::Receiver<String>, needle: &str, limit: Duration) -> Vec<S
 }
 
 /// One OSCeleton bundle (user 1, 15 joints, raw millimetres): head X = `n` mm.
-fn osceleton_bundle(n: u32) -> Vec<u8> {
-    const NAMES: [&str; 15] = [
-        "head",
-        "neck",
-        "torso",
-        "l_shoulder",
-        "l_elbow",
-        "l_hand",
-        "r_shoulder",
-        "r_elbow",
-        "r_hand",
-        "l_hip",
-        "l_knee",
-        "l_foot",
-        "r_hip",
-        "r_knee",
-        "r_foot",
-    ];
-    let content = NAMES
-        .iter()
-        .enumerate()
-        .map(|(j, name)| {
-            rosc::OscPacket::Message(rosc::OscMessage {
-                addr: "/joint".into(),
-                args: vec![
-                    rosc::OscType::String(name.to_string()),
-                    rosc::OscType::Int(1),
-                    rosc::OscType::Float(n as f32 + 100.0 * j as f32),
-                    rosc::OscType::Float(-200.0 * j as f32),
-                    rosc::OscType::Float(2000.0),
-                ],
-            })
-        })
-        .collect();
-    rosc::encoder::encode(&rosc::OscPacket::Bundle(rosc::OscBundle {
-        timetag: rosc::OscTime {
-            seconds: 0,
-            fractional: 1,
-        },
-        content,
-    }))
-    .unwrap()
+fn osceleton_frame(n: u32) -> Vec<u8> {
+    osceleton_bundle(1, |j| {
+        [n as f32 + 100.0 * j as f32, -200.0 * j as f32, 2000.0]
+    })
 }
 
 fn complete_lines(path: &Path) -> usize {
@@ -131,7 +95,7 @@ fn an_osc_session_killed_with_sigkill_replays_every_frame_written_before_the_kil
             let mut n = 0;
             while !stop.load(Ordering::Relaxed) {
                 socket
-                    .send_to(&osceleton_bundle(n), ("127.0.0.1", port))
+                    .send_to(&osceleton_frame(n), ("127.0.0.1", port))
                     .unwrap();
                 n += 1;
                 sent.store(n, Ordering::Relaxed);
@@ -204,7 +168,7 @@ fn record_while_sending(
     let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
     for n in 0..frames {
         socket
-            .send_to(&osceleton_bundle(n), ("127.0.0.1", port))
+            .send_to(&osceleton_frame(n), ("127.0.0.1", port))
             .unwrap();
         std::thread::sleep(every);
     }

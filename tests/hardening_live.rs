@@ -9,7 +9,9 @@
 //! Figures are printed (`--nocapture`).
 
 mod cli_support;
+mod osc_sender;
 use cli_support::{free_port, moodcast};
+use osc_sender::{OSCELETON_JOINTS, osceleton_bundle};
 
 use rosc::{OscBundle, OscMessage, OscPacket, OscTime, OscType};
 use std::net::UdpSocket;
@@ -17,24 +19,6 @@ use std::process::{Child, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
-
-const NAMES: [&str; 15] = [
-    "head",
-    "neck",
-    "torso",
-    "l_shoulder",
-    "l_elbow",
-    "l_hand",
-    "r_shoulder",
-    "r_elbow",
-    "r_hand",
-    "l_hip",
-    "l_knee",
-    "l_foot",
-    "r_hip",
-    "r_knee",
-    "r_foot",
-];
 
 /// Raw millimetres of a standing figure, with a sway of `t` seconds.
 fn joint_mm(k: usize, t: f64) -> [f32; 3] {
@@ -61,31 +45,7 @@ fn joint_mm(k: usize, t: f64) -> [f32; 3] {
 
 /// One frame of user `user` as one OSCeleton bundle.
 fn body_bundle(user: i32, t: f64) -> Vec<u8> {
-    let content = NAMES
-        .iter()
-        .enumerate()
-        .map(|(k, name)| {
-            let [x, y, z] = joint_mm(k, t);
-            OscPacket::Message(OscMessage {
-                addr: "/joint".into(),
-                args: vec![
-                    OscType::String(name.to_string()),
-                    OscType::Int(user),
-                    OscType::Float(x),
-                    OscType::Float(y),
-                    OscType::Float(z),
-                ],
-            })
-        })
-        .collect();
-    rosc::encoder::encode(&OscPacket::Bundle(OscBundle {
-        timetag: OscTime {
-            seconds: 0,
-            fractional: 1,
-        },
-        content,
-    }))
-    .unwrap()
+    osceleton_bundle(user, |k| joint_mm(k, t))
 }
 
 fn message(addr: &str, args: Vec<OscType>) -> Vec<u8> {
@@ -384,7 +344,7 @@ fn a_flood_does_not_starve_the_real_body() {
                     d = message(
                         "/joint",
                         vec![
-                            OscType::String(NAMES[(n % 15) as usize].into()),
+                            OscType::String(OSCELETON_JOINTS[(n % 15) as usize].into()),
                             OscType::Int(user),
                             OscType::Float(0.1),
                             OscType::Float(0.2),
