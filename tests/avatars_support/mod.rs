@@ -4,12 +4,17 @@
 //! kinematics on a humanoid T-pose).
 #![allow(dead_code)]
 
+// The peers' own support module, loaded here too: a test that also declares
+// `mod osc_support;` (for its own peers) has it twice, which is harmless.
+#[path = "../osc_support/mod.rs"]
+#[allow(clippy::duplicate_mod)]
+mod osc_support;
+
 use glam::{DQuat, DVec3};
 use moodcast::skeleton::KinectJoint as K;
-use std::io::{BufRead, BufReader};
+use osc_support::Peer;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::mpsc::{Receiver, channel};
 use std::time::{Duration, Instant};
 
 /// A python-osc receiver: binds 127.0.0.1:`argv[1]` (0: any free port) with a 8 MiB
@@ -78,46 +83,25 @@ impl Got {
     }
 }
 
-/// A running python-osc receiver; killed when dropped.
+/// A running python-osc receiver ([`RECEIVER`], run as an `osc_support` peer); killed
+/// when dropped.
 pub struct Listener {
-    child: Child,
-    lines: Receiver<String>,
+    peer: Peer,
     pub port: u16,
-}
-
-impl Drop for Listener {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
 }
 
 impl Listener {
     /// Starts the receiver on `port` (0: any) and waits until it is bound.
     pub fn start(port: u16) -> Listener {
-        let mut child = Command::new("python3")
-            .args(["-u", "-c", RECEIVER, &port.to_string()])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("python3");
-        let out = child.stdout.take().unwrap();
-        let (tx, rx) = channel();
-        std::thread::spawn(move || {
-            for line in BufReader::new(out).lines() {
-                let Ok(line) = line else { break };
-                if tx.send(line).is_err() {
-                    break;
-                }
-            }
-        });
-        let first = rx
-            .recv_timeout(Duration::from_secs(20))
+        let mut cmd = Command::new("python3");
+        cmd.args(["-u", "-c", RECEIVER, &port.to_string()]);
+        let peer = Peer::spawn_command(cmd, port);
+        let first = peer
+            .next_line(Duration::from_secs(20))
             .expect("the python-osc receiver did not start");
         let v: serde_json::Value = serde_json::from_str(&first).unwrap();
         Listener {
-            child,
-            lines: rx,
+            peer,
             port: v["port"].as_u64().unwrap() as u16,
         }
     }
@@ -127,17 +111,15 @@ impl Listener {
         let end = Instant::now() + limit;
         let mut out = Vec::new();
         while Instant::now() < end {
-            match self.lines.recv_timeout(quiet) {
-                Ok(line) => {
-                    let v: serde_json::Value = serde_json::from_str(&line).unwrap();
-                    out.push(Got {
-                        wall: v["wall"].as_f64().unwrap(),
-                        addr: v["addr"].as_str().unwrap().to_string(),
-                        args: v["args"].as_array().unwrap().clone(),
-                    });
-                }
-                Err(_) => break,
-            }
+            let Some(line) = self.peer.next_line(quiet) else {
+                break;
+            };
+            let v: serde_json::Value = serde_json::from_str(&line).unwrap();
+            out.push(Got {
+                wall: v["wall"].as_f64().unwrap(),
+                addr: v["addr"].as_str().unwrap().to_string(),
+                args: v["args"].as_array().unwrap().clone(),
+            });
         }
         out
     }
@@ -321,11 +303,7 @@ pub fn kinect_osc_frame(id: u64, joints: &[moodcast::skeleton::Joint]) -> Vec<u8
 
 /// A free UDP port.
 pub fn free_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
+    osc_support::free_port()
 }
 
 /// One VMC frame as received: its `/VMC/Ext/OK` arguments, its `/VMC/Ext/T` time and

@@ -93,6 +93,12 @@ impl Peer {
         }
     }
 
+    /// The next line the peer prints within `timeout` (not kept in `seen`); `None` when
+    /// none came (or the peer ended).
+    pub fn next_line(&self, timeout: Duration) -> Option<String> {
+        self.lines.recv_timeout(timeout).ok()
+    }
+
     /// Reads lines until one satisfies `done` or `timeout` passes; true when found.
     pub fn wait_for(&mut self, timeout: Duration, done: impl Fn(&str) -> bool) -> bool {
         let end = Instant::now() + timeout;
