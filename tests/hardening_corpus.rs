@@ -835,85 +835,47 @@ fn record_never_replaces_an_existing_recording_unless_forced() {
     let styl = write(dir, "t.stylized.mcr", "also precious\n");
     let port = cli_support::free_port().to_string();
     let src = format!("osc:{port}");
-    let r = run(
-        &strings(&[
-            "record",
-            "--source",
-            &src,
-            "--out",
-            &out.display().to_string(),
-            "--duration",
-            "0.3",
-            "--no-status",
-        ]),
-        dir,
-    );
-    assert_ne!(r.code, Some(0));
-    assert!(
-        r.stderr
-            .contains(&format!("{} already exists", out.display())),
-        "{}",
-        r.stderr
-    );
-    assert!(r.stderr.contains("--force"), "{}", r.stderr);
-    assert_eq!(fs::read_to_string(&out).unwrap(), "precious\n");
-    // The stylized file beside a new --out is checked before anything is created.
+    let record = |out: &Path, more: &[&str]| {
+        let out = out.display().to_string();
+        let mut args = strings(&["record", "--source", &src, "--out", &out]);
+        args.extend(strings(more));
+        args.extend(strings(&["--duration", "0.3", "--no-status"]));
+        args
+    };
+    // The stylized file beside a new --out is checked before anything is created, and
+    // stream --out too.
     let t = dir.join("t.mcr");
-    let r = run(
-        &strings(&[
-            "record",
-            "--source",
-            &src,
-            "--out",
-            &t.display().to_string(),
-            "--stylized",
-            "--duration",
-            "0.3",
-            "--no-status",
-        ]),
-        dir,
-    );
-    assert_ne!(r.code, Some(0));
-    assert!(
-        r.stderr
-            .contains(&format!("{} already exists", styl.display())),
-        "{}",
-        r.stderr
-    );
+    let wave = fixture("kinect-v2/Ges01_wavehand.csv");
+    let out_text = out.display().to_string();
+    let stream = strings(&[
+        "stream",
+        "--source",
+        &wave,
+        "--speed",
+        "0",
+        "--no-status",
+        "--out",
+        &out_text,
+    ]);
+    let cases = vec![
+        failing(
+            "record over a recording",
+            record(&out, &[]),
+            &[&format!("{} already exists", out.display()), "--force"],
+        ),
+        failing(
+            "record beside a stylized recording",
+            record(&t, &["--stylized"]),
+            &[&format!("{} already exists", styl.display())],
+        ),
+        failing("stream --out over a recording", stream, &["already exists"]),
+    ];
+    check_all(cases, dir);
     assert!(!t.exists());
     assert_eq!(fs::read_to_string(&styl).unwrap(), "also precious\n");
-    // stream --out too.
-    let r = run(
-        &strings(&[
-            "stream",
-            "--source",
-            &fixture("kinect-v2/Ges01_wavehand.csv"),
-            "--speed",
-            "0",
-            "--no-status",
-            "--out",
-            &out.display().to_string(),
-        ]),
-        dir,
-    );
-    assert_ne!(r.code, Some(0));
-    assert!(r.stderr.contains("already exists"), "{}", r.stderr);
     assert_eq!(fs::read_to_string(&out).unwrap(), "precious\n");
     // --force replaces.
-    let r = run(
-        &strings(&[
-            "record",
-            "--source",
-            &src,
-            "--out",
-            &out.display().to_string(),
-            "--duration",
-            "0.3",
-            "--no-status",
-            "--force",
-        ]),
-        dir,
-    );
+    let r = run(&record(&out, &["--force"]), dir);
     assert_eq!(r.code, Some(0), "{}", r.stderr);
     assert!(
         fs::read_to_string(&out)

@@ -5,6 +5,7 @@
 //! `m · m² / (m² + var)` (`m`, `var`: mean and variance over the pairs), so that a change
 //! the pairs disagree on fades.
 
+use crate::style::analysis::median::median_finite;
 use crate::style::v2::model::{ClipDescriptor, RotationModel};
 use crate::style::v2::pose::{exp, log};
 use glam::{DQuat, DVec3};
@@ -314,18 +315,9 @@ pub fn speed_ratio(pairs: &[Pair]) -> f64 {
     shrink(&logs).exp()
 }
 
+/// The median of `v`'s finite values (`None` when none).
 fn median(mut v: Vec<f64>) -> Option<f64> {
-    v.retain(|x| x.is_finite());
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    Some(if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    })
+    median_finite(&mut v)
 }
 
 /// New mean orientations after the posture change: segments with a delta turn in the

@@ -5,6 +5,7 @@
 //! whose neutral clip is shorter than the analysis window are no candidates: their
 //! spectra describe less than one window.
 
+use crate::style::analysis::median::median_finite;
 use crate::style::v2::model::{ActionData, ClipDescriptor, RotationModel};
 use crate::style::v2::pose::{exp, log};
 use glam::DVec3;
@@ -72,18 +73,9 @@ pub fn posture_distance(a: &ClipDescriptor, b: &ClipDescriptor) -> f64 {
     }
 }
 
+/// The median of `v`'s finite values (NaN when none).
 fn median(mut v: Vec<f64>) -> f64 {
-    v.retain(|x| x.is_finite());
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
+    median_finite(&mut v).unwrap_or(f64::NAN)
 }
 
 /// Every candidate action of `model` ranked by distance to `input`, nearest first.

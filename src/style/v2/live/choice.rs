@@ -478,26 +478,13 @@ fn same_cadence(a: Option<f64>, b: Option<f64>) -> bool {
     }
 }
 
-/// The median of the finite values (NaN when none).
+/// The median of the finite values (NaN when none), on a copy: `values` are the
+/// actions' distances, at most [`MAX_ACTIONS`].
 fn median_finite(values: &[f64]) -> f64 {
     let mut buf = [0.0f64; MAX_ACTIONS];
-    let mut n = 0;
-    for &v in values {
-        if v.is_finite() && n < MAX_ACTIONS {
-            buf[n] = v;
-            n += 1;
-        }
-    }
-    if n == 0 {
-        return f64::NAN;
-    }
-    let s = &mut buf[..n];
-    s.sort_unstable_by(f64::total_cmp);
-    if n % 2 == 1 {
-        s[n / 2]
-    } else {
-        0.5 * (s[n / 2 - 1] + s[n / 2])
-    }
+    let n = values.len().min(MAX_ACTIONS);
+    buf[..n].copy_from_slice(&values[..n]);
+    crate::style::analysis::median::median_finite(&mut buf[..n]).unwrap_or(f64::NAN)
 }
 
 /// Fills `t`'s tables for its chosen actions: the previous tables become what was in
