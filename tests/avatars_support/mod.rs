@@ -46,20 +46,11 @@ while True:
 /// Whether python-osc is there; `None` (skip, reason printed) when not, a panic under
 /// `CI=true`.
 pub fn require_python_osc() -> Option<()> {
-    let ok = Command::new("python3")
-        .args(["-c", "import pythonosc"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if ok {
-        return Some(());
-    }
-    if std::env::var("CI").is_ok_and(|v| v == "true") {
-        panic!("python-osc is missing but CI=true: pip install python-osc");
-    }
-    eprintln!("skipping: python-osc is not installed (pip install python-osc)");
-    None
+    osc_support::require(
+        "python-osc",
+        osc_support::have_python_module("pythonosc"),
+        "pip install python-osc",
+    )
 }
 
 /// One message as python-osc decoded it.
