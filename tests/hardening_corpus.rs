@@ -105,6 +105,17 @@ struct Case {
     expect: Expect,
 }
 
+impl Case {
+    fn new(name: impl Into<String>, args: Vec<String>, input_bytes: u64, expect: Expect) -> Case {
+        Case {
+            name: name.into(),
+            args,
+            input_bytes,
+            expect,
+        }
+    }
+}
+
 /// Runs every case; checks and prints each; panics listing all that failed.
 fn check_all(cases: Vec<Case>, dir: &Path) {
     let mut failures = Vec::new();
@@ -231,11 +242,13 @@ fn all_fail(name: &str, input: &Path, dir: &Path, needles: &[&str]) -> Vec<Case>
     let bytes = fs::metadata(input).map(|m| m.len()).unwrap_or(0);
     every_command(input, dir)
         .into_iter()
-        .map(|args| Case {
-            name: name.to_string(),
-            args,
-            input_bytes: bytes,
-            expect: Expect::Fails(strings(needles)),
+        .map(|args| {
+            Case::new(
+                name.to_string(),
+                args,
+                bytes,
+                Expect::Fails(strings(needles)),
+            )
         })
         .collect()
 }
@@ -341,12 +354,7 @@ fn rates_gaps_and_timestamps_that_would_overflow() {
         } else {
             Expect::Succeeds(vec![warn.clone(), "a bad timestamp, line skipped".into()])
         };
-        cases.push(Case {
-            name: "one-tick-1e16.csv".into(),
-            args,
-            input_bytes: 115_000,
-            expect,
-        });
+        cases.push(Case::new("one-tick-1e16.csv", args, 115_000, expect));
     }
     for (name, ticks) in [
         ("gap-31y.csv", 10_000_000_000_000_000i64),
@@ -361,12 +369,7 @@ fn rates_gaps_and_timestamps_that_would_overflow() {
                 "stylize" | "extend" => Expect::Fails(vec![label.clone(), "s apart".into()]),
                 _ => Expect::Succeeds(vec![]),
             };
-            cases.push(Case {
-                name: name.into(),
-                args,
-                input_bytes: 115_000,
-                expect,
-            });
+            cases.push(Case::new(name, args, 115_000, expect));
         }
     }
     // The .mcr with a 31-year gap.
@@ -394,12 +397,7 @@ fn rates_gaps_and_timestamps_that_would_overflow() {
             "stylize" | "extend" => Expect::Fails(vec![label.clone(), "s apart".into()]),
             _ => Expect::Succeeds(vec![]),
         };
-        cases.push(Case {
-            name: "gap-31y.mcr".into(),
-            args,
-            input_bytes: 400_000,
-            expect,
-        });
+        cases.push(Case::new("gap-31y.mcr", args, 400_000, expect));
     }
     check_all(cases, dir);
 }
@@ -554,28 +552,28 @@ fn fifos_devices_and_huge_files_are_refused_without_reading_them() {
             "a character device"
         };
         let conf = small("toml");
-        cases.push(Case {
-            name: format!("{what} as --config"),
-            args: strings(&["inspect", &wave, "--config", &conf]),
-            input_bytes: 0,
-            expect: Expect::Fails(vec![conf.clone(), format!("{kind}")]),
-        });
+        cases.push(Case::new(
+            format!("{what} as --config"),
+            strings(&["inspect", &wave, "--config", &conf]),
+            0,
+            Expect::Fails(vec![conf.clone(), format!("{kind}")]),
+        ));
         let map = small("toml");
-        cases.push(Case {
-            name: format!("{what} as --joint-map"),
-            args: strings(&[
+        cases.push(Case::new(
+            format!("{what} as --joint-map"),
+            strings(&[
                 "inspect",
                 &fixture("bandai-namco/dataset-1_bow_normal_001.bvh"),
                 "--joint-map",
                 &map,
             ]),
-            input_bytes: 0,
-            expect: Expect::Fails(vec![map.clone(), format!("{kind}")]),
-        });
+            0,
+            Expect::Fails(vec![map.clone(), format!("{kind}")]),
+        ));
         let model = small("json");
-        cases.push(Case {
-            name: format!("{what} as --emotion FILE"),
-            args: strings(&[
+        cases.push(Case::new(
+            format!("{what} as --emotion FILE"),
+            strings(&[
                 "stylize",
                 &wave,
                 "--emotion",
@@ -583,22 +581,22 @@ fn fifos_devices_and_huge_files_are_refused_without_reading_them() {
                 "--out",
                 &dir.join("s.mcr").display().to_string(),
             ]),
-            input_bytes: 0,
-            expect: Expect::Fails(vec![model.clone(), format!("{kind}")]),
-        });
+            0,
+            Expect::Fails(vec![model.clone(), format!("{kind}")]),
+        ));
         let pairs = small("toml");
-        cases.push(Case {
-            name: format!("{what} as learn --pairs"),
-            args: strings(&[
+        cases.push(Case::new(
+            format!("{what} as learn --pairs"),
+            strings(&[
                 "learn",
                 "--pairs",
                 &pairs,
                 "--out",
                 &dir.join("m.json").display().to_string(),
             ]),
-            input_bytes: 0,
-            expect: Expect::Fails(vec![pairs.clone(), format!("{kind}")]),
-        });
+            0,
+            Expect::Fails(vec![pairs.clone(), format!("{kind}")]),
+        ));
     }
     // A config over the 16 MiB limit (sparse).
     let big_conf = dir.join("big.toml");
@@ -606,38 +604,38 @@ fn fifos_devices_and_huge_files_are_refused_without_reading_them() {
         .unwrap()
         .set_len(100 << 20)
         .unwrap();
-    cases.push(Case {
-        name: "100 MiB --config".into(),
-        args: strings(&[
+    cases.push(Case::new(
+        "100 MiB --config",
+        strings(&[
             "inspect",
             &wave,
             "--config",
             &big_conf.display().to_string(),
         ]),
-        input_bytes: 0,
-        expect: Expect::Fails(vec![
+        0,
+        Expect::Fails(vec![
             big_conf.display().to_string(),
             "the file is 100 MiB, over the 16 MiB limit".into(),
         ]),
-    });
+    ));
     // The motion limit is configurable: 1 MiB refuses the 1.1 MB fixture... of 115 KB, not.
-    cases.push(Case {
-        name: "--max-input-mb 1 on a 115 KB file".into(),
-        args: strings(&["inspect", &wave, "--max-input-mb", "1"]),
-        input_bytes: 115_000,
-        expect: Expect::Succeeds(vec![]),
-    });
+    cases.push(Case::new(
+        "--max-input-mb 1 on a 115 KB file",
+        strings(&["inspect", &wave, "--max-input-mb", "1"]),
+        115_000,
+        Expect::Succeeds(vec![]),
+    ));
     let two = dir.join("two.csv");
     fs::File::create(&two).unwrap().set_len(2 << 20).unwrap();
-    cases.push(Case {
-        name: "--max-input-mb 1 on a 2 MiB file".into(),
-        args: strings(&["inspect", &two.display().to_string(), "--max-input-mb", "1"]),
-        input_bytes: 0,
-        expect: Expect::Fails(vec![format!(
+    cases.push(Case::new(
+        "--max-input-mb 1 on a 2 MiB file",
+        strings(&["inspect", &two.display().to_string(), "--max-input-mb", "1"]),
+        0,
+        Expect::Fails(vec![format!(
             "{}: the file is 2 MiB, over the 1 MiB limit",
             two.display()
         )]),
-    });
+    ));
     check_all(cases, dir);
 }
 
@@ -649,16 +647,16 @@ fn speeds_and_trims_that_cannot_be_timed_are_refused_by_their_flag() {
     let wave = fixture("kinect-v2/Ges01_wavehand.csv");
     let mut cases = Vec::new();
     for speed in ["1e-300", "1e300", "-1", "NaN"] {
-        cases.push(Case {
-            name: format!("--speed {speed}"),
-            args: strings(&["stream", "--source", &wave, "--speed", speed, "--no-status"]),
-            input_bytes: 115_000,
-            expect: Expect::Fails(vec!["stream.speed".into()]),
-        });
+        cases.push(Case::new(
+            format!("--speed {speed}"),
+            strings(&["stream", "--source", &wave, "--speed", speed, "--no-status"]),
+            115_000,
+            Expect::Fails(vec!["stream.speed".into()]),
+        ));
     }
-    cases.push(Case {
-        name: "--trim-start past the end".into(),
-        args: strings(&[
+    cases.push(Case::new(
+        "--trim-start past the end",
+        strings(&[
             "stream",
             "--source",
             &wave,
@@ -668,15 +666,15 @@ fn speeds_and_trims_that_cannot_be_timed_are_refused_by_their_flag() {
             "--trim-start",
             "9",
         ]),
-        input_bytes: 115_000,
-        expect: Expect::Fails(vec![format!(
+        115_000,
+        Expect::Fails(vec![format!(
             "{wave}: no frames between 9 s and the end (the clip lasts 5."
         )]),
-    });
+    ));
     let conf = write(dir, "huge.toml", "[style]\nwindow_s = 1e300\n");
-    cases.push(Case {
-        name: "window_s = 1e300".into(),
-        args: strings(&[
+    cases.push(Case::new(
+        "window_s = 1e300",
+        strings(&[
             "--config",
             conf.to_str().unwrap(),
             "stream",
@@ -684,42 +682,42 @@ fn speeds_and_trims_that_cannot_be_timed_are_refused_by_their_flag() {
             "0",
             "--no-status",
         ]),
-        input_bytes: 0,
-        expect: Expect::Fails(vec![format!(
+        0,
+        Expect::Fails(vec![format!(
             "{}: key `style.window_s`: found 1e300, expected",
             conf.display()
         )]),
-    });
+    ));
     let conf = write(dir, "nosink.toml", "[[sink]]\nschema = \"vmc\"\n");
-    cases.push(Case {
-        name: "[[sink]] without target".into(),
-        args: strings(&["--config", conf.to_str().unwrap(), "inspect", &wave]),
-        input_bytes: 0,
-        expect: Expect::Fails(vec![format!(
+    cases.push(Case::new(
+        "[[sink]] without target",
+        strings(&["--config", conf.to_str().unwrap(), "inspect", &wave]),
+        0,
+        Expect::Fails(vec![format!(
             "{}: key `sink[0].target`: found nothing",
             conf.display()
         )]),
-    });
+    ));
     let conf = write(
         dir,
         "nodir.toml",
         "[control]\nstyles_dir = \"/no/such/folder\"\n",
     );
-    cases.push(Case {
-        name: "control.styles_dir missing".into(),
-        args: strings(&["--config", conf.to_str().unwrap(), "inspect", &wave]),
-        input_bytes: 0,
-        expect: Expect::Fails(vec![format!(
+    cases.push(Case::new(
+        "control.styles_dir missing",
+        strings(&["--config", conf.to_str().unwrap(), "inspect", &wave]),
+        0,
+        Expect::Fails(vec![format!(
             "{}: key `control.styles_dir`",
             conf.display()
         )]),
-    });
-    cases.push(Case {
-        name: "osc:0".into(),
-        args: strings(&["stream", "--source", "osc:0", "--no-status"]),
-        input_bytes: 0,
-        expect: Expect::Fails(vec!["osc:0: expected a UDP port number (1..65535)".into()]),
-    });
+    ));
+    cases.push(Case::new(
+        "osc:0",
+        strings(&["stream", "--source", "osc:0", "--no-status"]),
+        0,
+        Expect::Fails(vec!["osc:0: expected a UDP port number (1..65535)".into()]),
+    ));
     check_all(cases, dir);
     // No message holds a number of more than 20 digits.
     let r = run(
@@ -748,20 +746,20 @@ fn byte_order_marks_and_duplicate_bodies() {
     let dir = tmp.path();
     let mut cases = Vec::new();
     let p = write(dir, "bom.csv", format!("\u{feff}{}", kinect_text()));
-    cases.push(Case {
-        name: "BOM in Kinect CSV".into(),
-        args: strings(&["inspect", &p.display().to_string()]),
-        input_bytes: 115_000,
-        expect: Expect::Succeeds(vec![]),
-    });
+    cases.push(Case::new(
+        "BOM in Kinect CSV",
+        strings(&["inspect", &p.display().to_string()]),
+        115_000,
+        Expect::Succeeds(vec![]),
+    ));
     let rec = recording_text(dir);
     let p = write(dir, "bom.mcr", format!("\u{feff}{rec}"));
-    cases.push(Case {
-        name: "BOM in .mcr".into(),
-        args: strings(&["inspect", &p.display().to_string()]),
-        input_bytes: 400_000,
-        expect: Expect::Succeeds(vec![]),
-    });
+    cases.push(Case::new(
+        "BOM in .mcr",
+        strings(&["inspect", &p.display().to_string()]),
+        400_000,
+        Expect::Succeeds(vec![]),
+    ));
     // Line 3 holding body 0 twice.
     let mut lines: Vec<String> = rec.lines().map(String::from).collect();
     let i = lines[2].find("\"bodies\":[").unwrap() + 10;
@@ -769,15 +767,15 @@ fn byte_order_marks_and_duplicate_bodies() {
     let body = lines[2][i..end].to_string();
     lines[2] = format!("{}{body},{body}]}}", &lines[2][..i]);
     let p = write(dir, "dup.mcr", lines.join("\n") + "\n");
-    cases.push(Case {
-        name: "duplicate body id in .mcr".into(),
-        args: strings(&["inspect", &p.display().to_string()]),
-        input_bytes: 400_000,
-        expect: Expect::Fails(vec![format!(
+    cases.push(Case::new(
+        "duplicate body id in .mcr",
+        strings(&["inspect", &p.display().to_string()]),
+        400_000,
+        Expect::Fails(vec![format!(
             "{}:3: body 0 appears twice in the frame",
             p.display()
         )]),
-    });
+    ));
     check_all(cases, dir);
 }
 
@@ -933,12 +931,7 @@ fn fast_stream(source: &str, more: &[&str]) -> Vec<String> {
 
 /// A run on no input file, expected to fail with `needles`.
 fn failing(name: &str, args: Vec<String>, needles: &[&str]) -> Case {
-    Case {
-        name: name.into(),
-        args,
-        input_bytes: 0,
-        expect: Expect::Fails(strings(needles)),
-    }
+    Case::new(name, args, 0, Expect::Fails(strings(needles)))
 }
 
 /// The BVH fixture `name` with channel 1 (the root's height, cm) of frame `frame` set to
@@ -1077,9 +1070,9 @@ fn arguments_that_would_grow_without_bound_are_refused() {
         }
     }
     let big_text = big.display().to_string();
-    cases.push(Case {
-        name: "stylize of a 250 MiB CSV".into(),
-        args: strings(&[
+    cases.push(Case::new(
+        "stylize of a 250 MiB CSV",
+        strings(&[
             "stylize",
             &big_text,
             "--emotion",
@@ -1087,13 +1080,13 @@ fn arguments_that_would_grow_without_bound_are_refused() {
             "--out",
             &dir.join("long-angry.mcr").display().to_string(),
         ]),
-        input_bytes: 250 << 20,
-        expect: Expect::Fails(strings(&[
+        250 << 20,
+        Expect::Fails(strings(&[
             &big_text,
             "would need about 2.9 GiB",
             "--max-memory-mb",
         ])),
-    });
+    ));
     // A 16 MiB Kinect CSV of short numbers (the wave at one decimal place): small enough
     // by its size for --max-memory-mb 256 (12 times it is 192 MiB), not by its 4.3
     // million numbers (about 88 bytes each).
@@ -1120,9 +1113,9 @@ fn arguments_that_would_grow_without_bound_are_refused() {
         }
     }
     let compact_text = compact.display().to_string();
-    cases.push(Case {
-        name: "stylize of a 16 MiB CSV of short numbers".into(),
-        args: strings(&[
+    cases.push(Case::new(
+        "stylize of a 16 MiB CSV of short numbers",
+        strings(&[
             "stylize",
             &compact_text,
             "--emotion",
@@ -1132,13 +1125,13 @@ fn arguments_that_would_grow_without_bound_are_refused() {
             "--out",
             &dir.join("compact-angry.mcr").display().to_string(),
         ]),
-        input_bytes: 16 << 20,
-        expect: Expect::Fails(strings(&[
+        16 << 20,
+        Expect::Fails(strings(&[
             &compact_text,
             "numbers in its 16 MiB, about 88 bytes each",
             "--max-memory-mb 256",
         ])),
-    });
+    ));
     check_all(cases, dir);
     assert!(!dir.join("long-angry.mcr").exists());
     assert!(!dir.join("compact-angry.mcr").exists());
