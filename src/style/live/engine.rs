@@ -18,7 +18,7 @@ pub struct TapTools<'a> {
 /// `style::v2::live::track::V2Track`): it sees every record the slot keeps (grid sample,
 /// held and derived joints, in world coordinates) and styles the output from them. The
 /// machinery names no engine; the stage picks the one it runs. The positional modes run
-/// without one, on the slot's own channel rings ([`BodySlot::output`]).
+/// without one, on the slot's own channel rings ([`crate::style::live::body::BodySlot::output`]).
 pub trait BodyEngine {
     /// What the engines of every slot share, made once by the stage.
     type Layout;

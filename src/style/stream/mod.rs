@@ -1,5 +1,6 @@
 //! The near-real-time sliding-window spectral transfer: the process stage of
-//! `moodcast stream` (DESIGN.md, "Streaming"). Engine v2 runs in rotations ([`v2`]);
+//! `moodcast stream` (DESIGN.md, "Streaming"). Engine v2 runs in rotations
+//! ([`crate::style::v2::live`]);
 //! what follows describes the positional modes, whose machinery (grid, bodies, held
 //! joints, delay, windows, prediction, cross-fades) engine v2 shares.
 //!
@@ -27,7 +28,7 @@
 //! [`crate::pipeline::Stage::latency_frames`] reports `d`.
 //!
 //! Engine v2 (`mode = v2`, the default) keeps rings of joint rotations instead
-//! ([`v2`]): the same grid, delay, bodies, held joints and cross-fades, the change made
+//! ([`crate::style::v2::live`]): the same grid, delay, bodies, held joints and cross-fades, the change made
 //! in rotations with pairs chosen live. The default `d = 0` (no delay) comes from
 //! `moodcast stream-fidelity` on the shared data (21 neutral clips × angry, happy, sad,
 //! against offline engine v2 with `--keep-timing`): the error is flat in d (0.871, 0.872,
@@ -42,8 +43,8 @@
 //! rectangular window the error is 0.57–0.66 for d ≤ 4 (the wrap from the newest to the
 //! oldest sample is a jump), with a Hann window compensated at the tap 1.8–12.5 (dividing
 //! by the window's small weight there), with the mirrored window 0.52–0.77 and a jerk
-//! 3–8 times the offline output's. The `predictive` window ([`window`],
-//! [`predict`]) continues each channel by linear prediction so that the Hann window the
+//! 3–8 times the offline output's. The `predictive` window
+//! ([`crate::style::live::window`], [`crate::style::live::predict`]) continues each channel by linear prediction so that the Hann window the
 //! model was learned with is centred on the tap: 0.46 at d = 0, 0.43 at d = 2, 0.40 at
 //! d = 4, against 0.35 for the centred stream (d = n/2, one second), with a jerk 0.6
 //! times the offline output's; d = 4 (133 ms) keeps the error under 0.5 with margin
