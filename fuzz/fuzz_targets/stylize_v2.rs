@@ -7,7 +7,7 @@ use libfuzzer_sys::fuzz_target;
 use moodcast::formats::{ReadOptions, bvh, kinect_csv};
 use moodcast::skeleton::Clip;
 use moodcast::style::model::StyleModel;
-use moodcast::style::rotations::transfer::{V2Options, stylize_clip};
+use moodcast::style::v2::transfer::{V2Options, stylize_clip};
 use std::sync::OnceLock;
 
 fn model() -> &'static StyleModel {

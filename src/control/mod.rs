@@ -30,8 +30,10 @@
 //! The performer's calibrate, recentre and mirror come through the same port and keys:
 //! [`performer`].
 
+mod malformed;
 pub mod performer;
 
+pub use self::malformed::Malformed;
 use crate::capture::osc_in::number;
 use crate::post::calibration::{PerformerCommand, PerformerControls};
 use crate::settings::{KeyError, echo_text as shorten};
@@ -111,32 +113,6 @@ pub enum ControlError {
     Bind { addr: String, error: std::io::Error },
     #[error("control port {addr}: {error}")]
     Socket { addr: String, error: std::io::Error },
-}
-
-/// Why a control message was dropped.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum Malformed {
-    #[error("not an OSC packet: {0}")]
-    NotOsc(String),
-    #[error("bundles nested deeper than {MAX_BUNDLE_DEPTH}")]
-    TooDeep,
-    #[error(
-        "unknown address {0} (expected /moodcast/emotion, /moodcast/intensity, /moodcast/bypass, {addresses})",
-        addresses = performer::ADDRESSES
-    )]
-    Address(String),
-    #[error("{addr}: arguments {found}; expected {expected}")]
-    Arguments {
-        addr: String,
-        found: String,
-        expected: &'static str,
-    },
-    #[error(
-        "/moodcast/intensity {0} is out of range; expected 0..2 (0 = bypass, 1 = as learned, 2 = exaggerated)"
-    )]
-    Intensity(String),
-    #[error("/moodcast/emotion {0}: {1}")]
-    Style(String, String),
 }
 
 /// Which styles the OSC control port may switch to: shipped names, `neutral`, the styles

@@ -17,14 +17,13 @@
 //! Keys: `c` calibrate (standing), `t` calibrate (T-pose), `r` recentre, `m` mirror on/off,
 //! `[` / `]` smoothing −/+ 0.1.
 
-use super::Malformed;
+use super::malformed::Malformed;
 use crate::post::calibration::{CalibrationPose, PerformerCommand, PerformerControls};
 use crate::settings::echo_text as shorten;
 use rosc::{OscMessage, OscType};
 
 /// The addresses of the performer's controls (for the "expected" of an unknown address).
-pub const ADDRESSES: &str =
-    "/moodcast/calibrate, /moodcast/recentre, /moodcast/mirror, /moodcast/smoothing";
+pub use super::malformed::PERFORMER_ADDRESSES as ADDRESSES;
 
 /// The keys' smoothing step.
 pub const SMOOTHING_STEP: f64 = 0.1;

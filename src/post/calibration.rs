@@ -19,10 +19,10 @@
 //! world's, with the same fade as the world's, so that the avatar's hips move from the
 //! old height to the new smoothly.
 
-use super::calibration_file::Kept;
 use super::smoothing::LiveSmoothing;
 use crate::skeleton::{Body, KinectJoint, Skeleton};
 use glam::DVec3;
+use serde::{Deserialize, Serialize};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering::Relaxed};
 
@@ -61,6 +61,36 @@ impl CalibrationPose {
             CalibrationPose::Stand => "stand",
             CalibrationPose::TPose => "tpose",
         }
+    }
+}
+
+/// What a kept calibration holds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Kept {
+    /// `stand` or `tpose`.
+    #[serde(with = "pose_name")]
+    pub pose: CalibrationPose,
+    /// The floor, metres, in the tracker's world (y up).
+    pub floor_y: f64,
+    /// The pelvis above the floor standing, metres.
+    pub hip_height_m: f64,
+    /// The recentre's horizontal shift (x, z), metres; `None` without a recentre.
+    pub shift: Option<[f64; 2]>,
+}
+
+mod pose_name {
+    use super::CalibrationPose;
+    pub fn serialize<S: serde::Serializer>(p: &CalibrationPose, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(p.name())
+    }
+    pub fn deserialize<'de, D: serde::Deserializer<'de>>(
+        d: D,
+    ) -> Result<CalibrationPose, D::Error> {
+        let name = <String as serde::Deserialize>::deserialize(d)?;
+        CalibrationPose::from_name(&name).ok_or_else(|| {
+            serde::de::Error::custom(format!("pose {name:?}: expected stand or tpose"))
+        })
     }
 }
 

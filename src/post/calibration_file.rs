@@ -3,42 +3,13 @@
 //! written atomically (a temporary file renamed over it) each time one is done, and
 //! loaded at the next start, when it is applied to every body from its first frame.
 
-use super::calibration::{CalibrationPose, PerformerControls};
+pub use super::calibration::Kept;
+use super::calibration::PerformerControls;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The file's `format`.
 pub const FORMAT: &str = "moodcast-calibration";
-
-/// What a kept calibration holds.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Kept {
-    /// `stand` or `tpose`.
-    #[serde(with = "pose_name")]
-    pub pose: CalibrationPose,
-    /// The floor, metres, in the tracker's world (y up).
-    pub floor_y: f64,
-    /// The pelvis above the floor standing, metres.
-    pub hip_height_m: f64,
-    /// The recentre's horizontal shift (x, z), metres; `None` without a recentre.
-    pub shift: Option<[f64; 2]>,
-}
-
-mod pose_name {
-    use super::CalibrationPose;
-    pub fn serialize<S: serde::Serializer>(p: &CalibrationPose, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(p.name())
-    }
-    pub fn deserialize<'de, D: serde::Deserializer<'de>>(
-        d: D,
-    ) -> Result<CalibrationPose, D::Error> {
-        let name = <String as serde::Deserialize>::deserialize(d)?;
-        CalibrationPose::from_name(&name).ok_or_else(|| {
-            serde::de::Error::custom(format!("pose {name:?}: expected stand or tpose"))
-        })
-    }
-}
 
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -128,6 +99,7 @@ pub fn save_if_new(controls: &PerformerControls, path: &Path, written: &mut u64)
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::post::calibration::CalibrationPose;
 
     #[test]
     fn a_kept_calibration_round_trips_and_bad_files_say_what_is_expected() {
